@@ -1,0 +1,153 @@
+"""Camera-frame projection: points (..., 3) -> image mm (..., 2), its Jacobians and inverse.
+
+The camera looks along -z (SPEC section 1). Parameters are (..., 10) arrays in PARAM_NAMES
+order so that one call serves many images with different interior orientations.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline.camera import additional
+from pipeline.camera.additional import PARAM_INDEX, PARAM_NAMES
+from pipeline.camera.frames import image_mm_to_pixel, pixel_to_image_mm
+from pipeline.camera.projections import get_projection
+
+
+def parameter_vector(values=None, **kwargs):
+    """A (10,) parameter array from a {name: value} mapping; absent names are zero."""
+    merged = dict(values or {}, **kwargs)
+    unknown = set(merged) - set(PARAM_NAMES)
+    if unknown:
+        raise KeyError(f"unknown camera parameter(s) {sorted(unknown)}; valid: {PARAM_NAMES}")
+    vec = np.zeros(len(PARAM_NAMES))
+    for name, value in merged.items():
+        vec[PARAM_INDEX[name]] = float(value)
+    return vec
+
+
+def incidence_angle(points_cam):
+    """alpha = atan2(sqrt(x^2 + y^2), -z) in radians, valid up to 180 degrees."""
+    p = np.asarray(points_cam, dtype=float)
+    return np.arctan2(np.hypot(p[..., 0], p[..., 1]), -p[..., 2])
+
+
+def _reduced(projection, points_cam, c_mm):
+    """Ideal reduced coordinates b, with t = cos(alpha), unit ray u and |P|."""
+    p = np.asarray(points_cam, dtype=float)
+    norm = np.linalg.norm(p, axis=-1)
+    safe = np.where(norm > 0, norm, 1.0)
+    u = p / safe[..., None]
+    t = -u[..., 2]
+    valid = (norm > 0) & projection.valid_incidence(np.arccos(np.clip(t, -1.0, 1.0)))
+    # Keep h finite where the point is invalid; those entries are masked, never used.
+    t_safe = np.where(valid, t, 1.0)
+    h = projection.h(t_safe)
+    b = (c_mm * h)[..., None] * u[..., :2]
+    return b, valid, t_safe, h, u, safe
+
+
+def project(model, points_cam, params):
+    """Image coordinates x', y' in mm (..., 2) and a validity mask (..., ).
+
+    Invalid points (outside the model's incidence range, behind a perspective camera, or at
+    the projection centre) get finite placeholder coordinates; always use the mask.
+    """
+    projection = get_projection(model)
+    params = np.asarray(params, dtype=float)
+    b, valid, *_ = _reduced(projection, points_cam, params[..., 0])
+    xy = params[..., 1:3] + b + additional.correction(b, params)
+    return xy, valid
+
+
+def project_with_jacobians(model, points_cam, params):
+    """Like :func:`project`, plus dq_dparams (..., 2, 10) and dq_dpoint (..., 2, 3)."""
+    projection = get_projection(model)
+    params = np.asarray(params, dtype=float)
+    c = params[..., 0]
+    b, valid, t, h, u, norm = _reduced(projection, points_cam, c)
+    xy = params[..., 1:3] + b + additional.correction(b, params)
+
+    dq_db = np.eye(2) + additional.dcorrection_db(b, params)  # (..., 2, 2)
+    # db/dP = c [h'(t) q (x) dt/dP + h dq/dP] with q = u[:2], dt/dP = (-e_z - t u) / |P|.
+    e_z = np.array([0.0, 0.0, 1.0])
+    dt_dp = (-e_z - t[..., None] * u) / norm[..., None]
+    dq_dp = (np.eye(3)[:2] - u[..., :2, None] * u[..., None, :]) / norm[..., None, None]
+    dh = projection.dh_dt(t)
+    db_dp = c[..., None, None] * (
+        dh[..., None, None] * u[..., :2, None] * dt_dp[..., None, :] + h[..., None, None] * dq_dp
+    )
+    dq_dpoint = dq_db @ db_dp
+
+    shape = np.broadcast_shapes(xy.shape[:-1]) + (2, len(PARAM_NAMES))
+    dq_dparams = np.zeros(shape)
+    db_dc = (h[..., None] * u[..., :2])
+    dq_dparams[..., 0] = (dq_db @ db_dc[..., None])[..., 0]
+    dq_dparams[..., 0, 1] = 1.0
+    dq_dparams[..., 1, 2] = 1.0
+    dq_dparams[..., 3:] = additional.dcorrection_dap(b)
+    return xy, valid, dq_dparams, dq_dpoint
+
+
+def unproject(model, xy_mm, params, max_iter=50, tol_mm=1e-10):
+    """Unit rays (..., 3) in the camera frame for image points in mm, and a validity mask.
+
+    The additional parameters are inverted iteratively to tol_mm; the mask is False where
+    that did not converge or the radius lies beyond what the model can image.
+    """
+    projection = get_projection(model)
+    params = np.asarray(params, dtype=float)
+    reduced = np.asarray(xy_mm, dtype=float) - params[..., 1:3]
+    b, converged = additional.remove_correction(reduced, params, max_iter, tol_mm)
+    rb = np.hypot(b[..., 0], b[..., 1])
+    alpha, reachable = projection.incidence(rb, params[..., 0])
+    valid = converged & reachable & projection.valid_incidence(alpha)
+    safe = np.where(rb > 0, rb, 1.0)
+    s = np.sin(alpha)
+    ray = np.stack([s * b[..., 0] / safe, s * b[..., 1] / safe, -np.cos(alpha)], axis=-1)
+    return ray, valid
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A calibrated camera: model name, sensor and the ten parameters in SPEC units."""
+
+    model: str
+    width_px: int
+    height_px: int
+    pixel_size_mm: float
+    params: np.ndarray = field(default_factory=lambda: np.zeros(len(PARAM_NAMES)))
+
+    def __post_init__(self):
+        get_projection(self.model)  # fail early on an unknown model
+        object.__setattr__(self, "params", np.asarray(self.params, dtype=float))
+
+    @classmethod
+    def from_parameters(cls, model, width_px, height_px, pixel_size_mm, parameters):
+        return cls(model, width_px, height_px, pixel_size_mm, parameter_vector(parameters))
+
+    def parameter_dict(self):
+        return {name: float(v) for name, v in zip(PARAM_NAMES, self.params)}
+
+    def project_mm(self, points_cam):
+        return project(self.model, points_cam, self.params)
+
+    def project_px(self, points_cam):
+        """Pixel coordinates and a mask that is also False off the sensor."""
+        xy, valid = self.project_mm(points_cam)
+        uv = self.mm_to_px(xy)
+        return uv, valid & self.on_sensor(uv)
+
+    def unproject_px(self, uv_px, **kwargs):
+        return unproject(self.model, self.px_to_mm(uv_px), self.params, **kwargs)
+
+    def on_sensor(self, uv_px):
+        uv = np.asarray(uv_px)
+        return ((uv[..., 0] >= -0.5) & (uv[..., 0] <= self.width_px - 0.5)
+                & (uv[..., 1] >= -0.5) & (uv[..., 1] <= self.height_px - 0.5))
+
+    def px_to_mm(self, uv_px):
+        return pixel_to_image_mm(uv_px, self.width_px, self.height_px, self.pixel_size_mm)
+
+    def mm_to_px(self, xy_mm):
+        return image_mm_to_pixel(xy_mm, self.width_px, self.height_px, self.pixel_size_mm)

@@ -1,0 +1,212 @@
+"""YAML configs -> frozen dataclasses, strictly checked (SPEC section 5).
+
+One loader for every stage: `yaml.safe_load`, then each mapping is matched against a frozen
+dataclass. Unknown keys, wrong types and out-of-range values raise ConfigError naming the key
+path and, for a misspelt key, the nearest valid one. Field metadata carries the checks:
+``choices``, ``min``, ``max`` and ``path`` (resolved against the config file's folder).
+"""
+
+import dataclasses
+import difflib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from pipeline.camera import MODEL_NAMES, PARAM_NAMES
+from pipeline.errors import ConfigError
+
+
+def option(default, help="", *, choices=None, min=None, max=None, path=False, unit=""):
+    """A config field with its default, meaning, unit and checks."""
+    meta = {"help": help, "choices": choices, "min": min, "max": max, "path": path, "unit": unit}
+    if isinstance(default, (list, dict)):
+        raise TypeError("use tuples for sequence defaults so configs stay immutable")
+    return field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    width_px: int = option(4500, "sensor width", min=1, unit="px")
+    height_px: int = option(3000, "sensor height", min=1, unit="px")
+    pixel_size_mm: float = option(0.008, "pixel pitch", min=1e-6, unit="mm")
+    model: str = option("equisolid", "projection of SPEC section 2", choices=MODEL_NAMES)
+    c_mm: float = option(8.0, "nominal principal distance, the start value", min=1e-3, unit="mm")
+
+
+@dataclass(frozen=True)
+class TargetsConfig:
+    dictionary: str = option("DICT_4X4_250", "cv2.aruco predefined dictionary of coded targets")
+    dot_diameter_m: float = option(0.020, "disc diameter d", min=1e-4, unit="m")
+    marker_side: float = option(5.0, "ArUco marker side incl. border", min=0.5, unit="d")
+    marker_offset: float = option(4.5, "marker centre below the disc centre", min=0.0, unit="d")
+    polarity: str = option("bright", "bright discs on black, or dark dots on white",
+                           choices=("bright", "dark"))
+    guide_gate_px: float = option(5.0, "search radius around input.approximate positions",
+                                  min=0.1, unit="px")
+
+
+@dataclass(frozen=True)
+class InputConfig:
+    images: str = option("", "folder or glob of calibration images", path=True)
+    observations: str = option("", "observations.csv (image,id,u,v[,su,sv])", path=True)
+    reference: str = option("", "reference.csv (id,X,Y,Z[,sX,sY,sZ][,role])", path=True)
+    approximate: str = option("", "approximate image positions to measure near", path=True)
+
+
+@dataclass(frozen=True)
+class AdjustmentConfig:
+    mode: str = option("bundle", "spatial resection of one image or bundle adjustment",
+                       choices=("resection", "bundle"))
+    parameters: tuple = option(PARAM_NAMES, "camera parameters to estimate; others fixed",
+                               choices=PARAM_NAMES)
+    interior: str = option("common", "one interior orientation, one per image, or c, x0, y0 "
+                           "per image with common A, B, C",
+                           choices=("common", "per_image", "per_image_io"))
+    datum: str = option("free", "inner constraints or control points",
+                        choices=("free", "control"))
+    sigma_px: float = option(0.1, "a priori measurement sigma", min=1e-6, unit="px")
+    outlier_rejection: bool = option(True, "Baarda data snooping")
+    critical_value: float = option(3.29, "data snooping threshold on normalised residuals",
+                                   min=1.0)
+    max_iterations: int = option(50, "Levenberg-Marquardt iteration limit", min=1)
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    dir: str = option("out", "output folder (the --out option overrides it)", path=True)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    targets: TargetsConfig = field(default_factory=TargetsConfig)
+    input: InputConfig = field(default_factory=InputConfig)
+    adjustment: AdjustmentConfig = field(default_factory=AdjustmentConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
+    jobs: int = option(0, "detection processes (0: one per core)", min=0)
+
+
+def _nearest(key, valid):
+    match = difflib.get_close_matches(key, valid, n=1, cutoff=0.0)
+    return f"; did you mean {match[0]!r}?" if match else ""
+
+
+def _check_scalar(value, kind, key_path):
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key_path}: expected true or false, got {value!r}")
+        return value
+    if kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{key_path}: expected an integer, got {value!r}")
+        return value
+    if kind is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{key_path}: expected a number, got {value!r}")
+        return float(value)
+    if kind is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{key_path}: expected a string, got {value!r}")
+        return value
+    return value
+
+
+def _check_range(value, meta, key_path):
+    items = value if isinstance(value, tuple) else (value,)
+    for item in items:
+        choices = meta.get("choices")
+        if choices is not None and item not in choices:
+            raise ConfigError(f"{key_path}: {item!r} is not one of {', '.join(map(str, choices))}"
+                              f"{_nearest(str(item), [str(c) for c in choices])}")
+        if meta.get("min") is not None and item < meta["min"]:
+            raise ConfigError(f"{key_path}: {item!r} is below the minimum {meta['min']}")
+        if meta.get("max") is not None and item > meta["max"]:
+            raise ConfigError(f"{key_path}: {item!r} is above the maximum {meta['max']}")
+
+
+def _convert(value, kind, meta, key_path, base_dir):
+    origin = typing.get_origin(kind)
+    if dataclasses.is_dataclass(kind):
+        return build(kind, value, key_path, base_dir)
+    if kind is tuple or origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{key_path}: expected a list, got {value!r}")
+        args = typing.get_args(kind)
+        item_kind = args[0] if args else str
+        value = tuple(_check_scalar(v, item_kind, f"{key_path}[{i}]") for i, v in enumerate(value))
+    elif origin in (typing.Union, types.UnionType):
+        if value is None:
+            return None
+        kind = next(a for a in typing.get_args(kind) if a is not type(None))
+        return _convert(value, kind, meta, key_path, base_dir)
+    else:
+        value = _check_scalar(value, kind, key_path)
+    _check_range(value, meta, key_path)
+    if meta.get("path") and value:
+        value = str(Path(base_dir) / value) if not Path(value).is_absolute() else value
+    return value
+
+
+def build(cls, data, key_path="", base_dir="."):
+    """Instantiate dataclass `cls` from a mapping, checking every key (see module docstring)."""
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{key_path or 'config'}: expected a mapping, got {data!r}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for key, value in data.items():
+        path = f"{key_path}.{key}" if key_path else str(key)
+        if key not in fields:
+            raise ConfigError(f"unknown config key {path!r}{_nearest(str(key), list(fields))}")
+        kwargs[key] = _convert(value, hints[key], fields[key].metadata, path, base_dir)
+    for name, f in fields.items():
+        if name not in kwargs and f.metadata.get("path") and f.default:
+            kwargs[name] = _convert(f.default, hints[name], f.metadata, name, base_dir)
+    return cls(**kwargs)
+
+
+def read_yaml(path):
+    """The mapping in a YAML file; a missing or malformed file is a ConfigError."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read config ({exc.strerror})") from exc
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from exc
+    if data is not None and not isinstance(data, dict):
+        raise ConfigError(f"{path}: the top level must be a mapping of sections")
+    return data or {}
+
+
+def load(path, cls=RunConfig):
+    """Load and check a config file into `cls`; relative paths resolve against its folder."""
+    path = Path(path)
+    data = read_yaml(path)
+    try:
+        return build(cls, data, "", path.resolve().parent)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from exc
+
+
+def to_dict(config):
+    """Plain nested dict of a config dataclass (tuples as lists), for saving beside results."""
+    def plain(value):
+        if dataclasses.is_dataclass(value):
+            return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        if isinstance(value, tuple):
+            return [plain(v) for v in value]
+        return value
+    return plain(config)
+
+
+def dump(config, path):
+    """Write the effective config as YAML (paths absolute, every default spelt out)."""
+    Path(path).write_text(yaml.safe_dump(to_dict(config), sort_keys=False), encoding="utf-8")

@@ -1,0 +1,199 @@
+"""Text files of SPEC section 4: reference.csv, observations.csv, and atomic writes.
+
+Readers validate as they go and raise InputError naming the file, line and column.
+"""
+
+import csv
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.errors import InputError
+
+ROLES = ("control", "check", "tie")
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Object points: ids (N,), xyz_m (N, 3), sigma_m (N, 3) with NaN where not given, roles."""
+
+    ids: tuple
+    xyz_m: np.ndarray
+    sigma_m: np.ndarray
+    roles: tuple
+
+    def index(self):
+        return {pid: i for i, pid in enumerate(self.ids)}
+
+    def subset(self, mask):
+        mask = np.asarray(mask, bool)
+        pick = np.flatnonzero(mask)
+        return Reference(tuple(self.ids[i] for i in pick), self.xyz_m[pick],
+                         self.sigma_m[pick], tuple(self.roles[i] for i in pick))
+
+
+@dataclass(frozen=True)
+class Observations:
+    """Image measurements: images (N,), ids (N,), uv_px (N, 2), sigma_px (N, 2) NaN if absent.
+
+    `extra` holds any further columns by name, as strings.
+    """
+
+    images: tuple
+    ids: tuple
+    uv_px: np.ndarray
+    sigma_px: np.ndarray
+    extra: dict
+
+    def __len__(self):
+        return len(self.ids)
+
+    def image_names(self):
+        """Image names in first-seen order."""
+        return tuple(dict.fromkeys(self.images))
+
+    def subset(self, mask):
+        pick = np.flatnonzero(np.asarray(mask, bool))
+        return Observations(tuple(self.images[i] for i in pick), tuple(self.ids[i] for i in pick),
+                            self.uv_px[pick], self.sigma_px[pick],
+                            {k: [v[i] for i in pick] for k, v in self.extra.items()})
+
+
+def _rows(path, required):
+    path = Path(path)
+    try:
+        handle = open(path, newline="", encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"{path}: cannot open ({exc.strerror})") from exc
+    with handle:
+        reader = csv.DictReader(handle)
+        header = [h.strip() for h in (reader.fieldnames or [])]
+        missing = [c for c in required if c not in header]
+        if missing:
+            raise InputError(f"{path}: missing column(s) {', '.join(missing)}; "
+                             f"the header must start with {','.join(required)}")
+        reader.fieldnames = header
+        for line, row in enumerate(reader, start=2):
+            yield line, {k: (v.strip() if isinstance(v, str) else v) for k, v in row.items()}
+
+
+def _number(path, line, row, key, optional=False):
+    text = row.get(key)
+    if text in (None, ""):
+        if optional:
+            return math.nan
+        raise InputError(f"{path}:{line}: column {key} is empty")
+    try:
+        value = float(text)
+    except ValueError:
+        raise InputError(f"{path}:{line}: column {key} is not a number ({text!r})") from None
+    if not math.isfinite(value):
+        raise InputError(f"{path}:{line}: column {key} is not finite ({text!r})")
+    if optional and value <= 0:
+        raise InputError(f"{path}:{line}: standard deviation {key} must be positive ({text!r})")
+    return value
+
+
+def read_reference(path):
+    ids, xyz, sig, roles, seen = [], [], [], [], set()
+    for line, row in _rows(path, ("id", "X", "Y", "Z")):
+        pid = row["id"]
+        if not pid:
+            raise InputError(f"{path}:{line}: empty id")
+        if pid in seen:
+            raise InputError(f"{path}:{line}: duplicate id {pid!r}")
+        seen.add(pid)
+        role = row.get("role") or "control"
+        if role not in ROLES:
+            raise InputError(f"{path}:{line}: role {role!r} is not one of {', '.join(ROLES)}")
+        ids.append(pid)
+        xyz.append([_number(path, line, row, k) for k in ("X", "Y", "Z")])
+        sig.append([_number(path, line, row, k, optional=True) for k in ("sX", "sY", "sZ")])
+        roles.append(role)
+    if not ids:
+        raise InputError(f"{path}: no reference points")
+    return Reference(tuple(ids), np.array(xyz, float).reshape(-1, 3),
+                     np.array(sig, float).reshape(-1, 3), tuple(roles))
+
+
+def read_observations(path):
+    images, ids, uv, sig, extra, seen = [], [], [], [], {}, set()
+    for line, row in _rows(path, ("image", "id", "u", "v")):
+        key = (row["image"], row["id"])
+        if not key[0] or not key[1]:
+            raise InputError(f"{path}:{line}: empty image or id")
+        if key in seen:
+            raise InputError(f"{path}:{line}: duplicate observation of {key[1]!r} in {key[0]!r}")
+        seen.add(key)
+        images.append(key[0])
+        ids.append(key[1])
+        uv.append([_number(path, line, row, "u"), _number(path, line, row, "v")])
+        sig.append([_number(path, line, row, k, optional=True) for k in ("su", "sv")])
+        for name, value in row.items():
+            if name not in ("image", "id", "u", "v", "su", "sv") and name is not None:
+                extra.setdefault(name, []).append(value)
+    return Observations(tuple(images), tuple(ids), np.array(uv, float).reshape(-1, 2),
+                        np.array(sig, float).reshape(-1, 2), extra)
+
+
+def _fmt(value):
+    if isinstance(value, (float, np.floating)):
+        return "" if math.isnan(value) else repr(float(value))
+    return str(value)
+
+
+def write_csv(path, header, rows):
+    """Write rows (sequences) under a header, atomically."""
+    def body(handle):
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(header)
+        for row in rows:
+            writer.writerow([_fmt(v) for v in row])
+    atomic_write(path, body, newline="")
+
+
+def write_observations(path, obs, extra_columns=()):
+    header = ["image", "id", "u", "v", "su", "sv", *extra_columns]
+    rows = (
+        [obs.images[i], obs.ids[i], *obs.uv_px[i], *obs.sigma_px[i],
+         *[obs.extra[c][i] for c in extra_columns]]
+        for i in range(len(obs))
+    )
+    write_csv(path, header, rows)
+
+
+def write_reference(path, ref):
+    rows = ([ref.ids[i], *ref.xyz_m[i], *ref.sigma_m[i], ref.roles[i]] for i in range(len(ref.ids)))
+    write_csv(path, ["id", "X", "Y", "Z", "sX", "sY", "sZ", "role"], rows)
+
+
+def atomic_write(path, write_body, newline=None):
+    """Write through a temporary file in the same folder and rename, so no half file remains."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline=newline) as handle:
+            write_body(handle)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_json(path, data):
+    atomic_write(path, lambda h: json.dump(data, h, indent=2, allow_nan=False))
+
+
+def read_json(path):
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from exc
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from exc

@@ -90,10 +90,24 @@ def _implementation(name):
     return getattr(module, func_name)
 
 
+# Subcommands whose CONFIG is a run config: checked before the stage runs, so a bad key is
+# reported as such even by a stage that is not built yet.
+RUN_CONFIG_COMMANDS = ("detect", "adjust", "compare", "targets")  # run reports per config
+
+
+def _preflight(args):
+    from pipeline import config
+
+    for path in getattr(args, "configs", None) or [getattr(args, "config", None)]:
+        if path is not None and args.command in RUN_CONFIG_COMMANDS:
+            config.load(path)
+
+
 def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        _preflight(args)
         return int(_implementation(args.command)(args) or 0)
     except PipelineError as exc:
         if args.debug:

@@ -165,8 +165,13 @@ def build(cls, data, key_path="", base_dir="."):
             raise ConfigError(f"unknown config key {path!r}{_nearest(str(key), list(fields))}")
         kwargs[key] = _convert(value, hints[key], fields[key].metadata, path, base_dir)
     for name, f in fields.items():
-        if name not in kwargs and f.metadata.get("path") and f.default:
-            kwargs[name] = _convert(f.default, hints[name], f.metadata, name, base_dir)
+        if name in kwargs:
+            continue
+        path = f"{key_path}.{name}" if key_path else name
+        if dataclasses.is_dataclass(hints[name]):  # absent section: its defaults, paths resolved
+            kwargs[name] = build(hints[name], {}, path, base_dir)
+        elif f.metadata.get("path") and f.default:
+            kwargs[name] = _convert(f.default, hints[name], f.metadata, path, base_dir)
     return cls(**kwargs)
 
 

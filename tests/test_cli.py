@@ -1,0 +1,31 @@
+"""The command line: help, registered subcommands, exit codes."""
+
+import subprocess
+import sys
+
+from pipeline.cli import COMMANDS, build_parser
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "pipeline", *args], capture_output=True, text=True)
+
+
+def test_help_lists_every_spec_subcommand():
+    proc = run("--help")
+    assert proc.returncode == 0
+    for name in ("run", "detect", "adjust", "compare", "synth", "rectify", "export", "targets"):
+        assert name in proc.stdout
+    assert set(COMMANDS) == {"run", "detect", "adjust", "compare", "synth", "rectify", "export",
+                             "targets"}
+
+
+def test_parser_accepts_the_spec_forms():
+    parser = build_parser()
+    assert parser.parse_args(["run", "a.yaml", "b.yaml", "--out", "d"]).configs == ["a.yaml", "b.yaml"]
+    args = parser.parse_args(["export", "r.json", "--to", "opencv-fisheye", "--out", "k.yaml"])
+    assert (args.format, args.out) == ("opencv-fisheye", "k.yaml")
+    assert parser.parse_args(["adjust", "c.yaml", "--debug"]).debug
+
+
+def test_unknown_subcommand_exits_2():
+    assert run("calibrate").returncode == 2

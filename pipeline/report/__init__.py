@@ -1,0 +1,1 @@
+"""Reports: statistics computed first (residuals, tables), rendered second (figures, HTML)."""

@@ -1,0 +1,143 @@
+"""report.html: one self-contained file, figures embedded as base64 PNG / JPEG."""
+
+import base64
+import html
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from pipeline.io import atomic_write
+from pipeline.report import figures, tables
+from pipeline.report.residuals import compute_residuals
+from pipeline.report.results_view import camera_params
+
+STYLE = """
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }
+h1 { font-size: 1.6em; } h2 { border-bottom: 1px solid #ccc; padding-bottom: .2em; }
+table { border-collapse: collapse; margin: .6em 0 1.2em; font-size: .9em; }
+th, td { border: 1px solid #ccc; padding: .25em .6em; text-align: right; }
+th { background: #f0f0f0; } td:first-child, th:first-child { text-align: left; }
+figure { margin: 1em 0; } figcaption { font-size: .85em; color: #555; }
+img { max-width: 100%; } .summary td { text-align: left; } .warn { color: #a40; }
+.thumbs img { width: 32%; margin: .3%; }
+"""
+
+
+def _img(data, mime, alt):
+    encoded = base64.b64encode(data).decode("ascii")
+    return f'<img src="data:{mime};base64,{encoded}" alt="{html.escape(alt)}">'
+
+
+def _figure(fig, caption):
+    return (f"<figure>{_img(figures.to_png(fig), 'image/png', caption)}"
+            f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+
+
+def _thumbnail(path, max_side=900):
+    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if image is None:
+        return None
+    scale = max_side / max(image.shape[:2])
+    if scale < 1:
+        image = cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    ok, data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 80])
+    return data.tobytes() if ok else None
+
+
+def _summary(results):
+    rows = [
+        ("model", results["model"]), ("mode", results["mode"]),
+        ("interior orientation", results["interior_mode"]),
+        ("datum", results.get("datum", "")),
+        ("converged", f"{results['converged']} after {results['iterations']} iterations"),
+        ("sigma0", f"{results['sigma0_px']:.4f} px"),
+        ("observations / unknowns / redundancy",
+         f"{results['n_observations']} / {results['n_unknowns']} / {results['redundancy']}"),
+        ("object point precision RMS X, Y, Z",
+         ", ".join(f"{results['object_precision_rms_mm'][k]:.3f}" for k in "XYZ") + " mm"),
+        ("outliers removed", str(len(results.get("outliers", [])))),
+    ]
+    check = results.get("check_points")
+    if check and check.get("n"):
+        rows.append(("check points RMS dX, dY, dZ",
+                     f"{check['n']} points: "
+                     + ", ".join(f"{check['rms_mm'][k]:.3f}" for k in "XYZ") + " mm"))
+    return tables.html_table(["quantity", "value"], rows, "summary")
+
+
+def distortion_curves_for(results, comparison_results):
+    """Curves of the +A (or richest) bundle result of every model, else of this result."""
+    sources = comparison_results or {results["model"]: results}
+    info = results["camera"]
+    half_diagonal = 0.5 * info["pixel_size_mm"] * np.hypot(info["width_px"], info["height_px"])
+    return [(model, model, camera_params(res), half_diagonal) for model, res in sources.items()]
+
+
+def build_report(results, observations, comparison_rows=None, comparison_results=None,
+                 overlays=(), title="Fisheye calibration report"):
+    """The report as an HTML string.
+
+    comparison_rows: SPEC comparison rows (fisheye compare); comparison_results: {model:
+    results dict} used for the distortion curves; overlays: detection overlay image paths.
+    """
+    info = results["camera"]
+    residuals = compute_residuals(results, observations)
+    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+             f"<title>{html.escape(title)}</title><style>{STYLE}</style></head><body>",
+             f"<h1>{html.escape(title)}</h1>", "<h2>Summary</h2>", _summary(results)]
+    if not results["converged"]:
+        parts.append("<p class='warn'>The adjustment did not converge; figures show its last "
+                     "iterate.</p>")
+    if comparison_rows:
+        parts.append("<h2>Model comparison</h2>")
+        for adjustment, (header, body) in tables.comparison_grids(comparison_rows).items():
+            parts.append(f"<h3>{html.escape(tables.ADJUSTMENT_TITLES[adjustment])}</h3>")
+            parts.append(tables.html_table(header, body))
+    parts.append("<h2>Interior orientation (paper Table 2)</h2>")
+    parts.append(tables.html_table(["parameter", "value", "std", "unit"],
+                                   tables.parameter_body(results)))
+    for image in results["interior"].get("per_image", {}):
+        parts.append(f"<h3>Image {html.escape(image)}</h3>")
+        parts.append(tables.html_table(["parameter", "value", "std", "unit"],
+                                       tables.parameter_body(results, image)))
+    parts.append("<h2>Correlations |r| &ge; 0.7</h2>")
+    corr = tables.correlation_body(results)
+    parts.append(tables.html_table(["a", "b", "r"], corr) if corr else "<p>none</p>")
+    parts.append("<h2>Exterior orientation (m, gon)</h2>")
+    parts.append(tables.html_table(["image", "X0", "Y0", "Z0", "omega", "phi", "kappa"],
+                                   tables.exterior_body(results)))
+    parts.append("<h2>Figures</h2>")
+    parts.append(_figure(figures.distortion_curves(distortion_curves_for(results,
+                                                                         comparison_results),
+                                                   info["pixel_size_mm"]),
+                         "Radial distortion curves over the image radius (paper Fig. 6)"))
+    parts.append(_figure(figures.stations_and_points(results),
+                         "Camera stations and object points (paper Fig. 8)"))
+    parts.append(_figure(figures.residuals_against_angles(residuals),
+                         f"Residuals against incidence angle and azimuth "
+                         f"(RMS {residuals.rms_px():.3f} px)"))
+    for image in results["images"]:
+        parts.append(_figure(figures.residual_vectors(residuals, image, info["width_px"],
+                                                      info["height_px"]),
+                             f"Magnified residual vectors, image {image} (paper Fig. 7)"))
+    thumbs = [(Path(p), _thumbnail(p)) for p in overlays]
+    thumbs = [(p, data) for p, data in thumbs if data is not None]
+    if thumbs:
+        parts.append("<h2>Detection overlays</h2><div class='thumbs'>")
+        parts += [_img(data, "image/jpeg", p.name) for p, data in thumbs]
+        parts.append("</div>")
+    if results.get("outliers"):
+        parts.append("<h2>Removed observations (data snooping)</h2>")
+        parts.append(tables.html_table(
+            ["image", "id", "normalised residual"],
+            [[o["image"], o["id"], f"{o['normalized_residual']:.2f}"]
+             for o in results["outliers"]]))
+    parts.append("</body></html>")
+    return "\n".join(parts)
+
+
+def write_report(path, results, observations, **kwargs):
+    text = build_report(results, observations, **kwargs)
+    atomic_write(path, lambda handle: handle.write(text))
+    return Path(path)

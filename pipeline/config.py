@@ -46,6 +46,21 @@ class TargetsConfig:
                            choices=("bright", "dark"))
     guide_gate_px: float = option(5.0, "search radius around input.approximate positions",
                                   min=0.1, unit="px")
+    min_diameter_px: float = option(3.0, "smallest disc image measured", min=1.0, unit="px")
+    max_diameter_px: float = option(120.0, "largest disc image measured", min=2.0, unit="px")
+    min_axis_ratio: float = option(0.12, "minor / major axis of the disc image (strong "
+                                   "compression near the image circle)", min=0.01, max=1.0)
+    threshold_ratio: float = option(1.3, "candidate pixels exceed this x their local mean "
+                                    "(bright; dark dots: below the mean / this)", min=1.01)
+    min_contrast: float = option(0.25, "disc-to-surround contrast relative to the brighter of "
+                                 "the two", min=0.0, max=1.0)
+    max_fit_rms: float = option(0.12, "disc model fit residual RMS relative to the contrast",
+                                min=0.001)
+    min_marker_px: float = option(12.0, "smallest ArUco marker side decoded", min=4.0,
+                                  unit="px")
+    match_gate: float = option(4.0, "gate of uncoded matching in resection residual RMS",
+                               min=1.0)
+    min_coded: int = option(6, "coded targets an image needs for its resection", min=4)
 
 
 @dataclass(frozen=True)
@@ -80,13 +95,33 @@ class OutputConfig:
 
 
 @dataclass(frozen=True)
+class ReportConfig:
+    compare: bool = option(False, "`fisheye run` also runs the model comparison into the report")
+    overlays: bool = option(True, "embed detection overlays in report.html")
+
+
+@dataclass(frozen=True)
+class CompareConfig:
+    models: tuple = option(MODEL_NAMES, "camera models to compare", choices=MODEL_NAMES)
+    adjustments: tuple = option(("resection", "bundle", "bundle_per_image"),
+                                "adjustments to compare (paper Tables 1, 3-4, 5-6)",
+                                choices=("resection", "bundle", "bundle_per_image"))
+    resection_image: str = option("", "image for the spatial resection (default: the first)")
+
+
+@dataclass(frozen=True)
 class RunConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
     targets: TargetsConfig = field(default_factory=TargetsConfig)
     input: InputConfig = field(default_factory=InputConfig)
     adjustment: AdjustmentConfig = field(default_factory=AdjustmentConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
+    report: ReportConfig = field(default_factory=ReportConfig)
+    compare: CompareConfig = field(default_factory=CompareConfig)
     jobs: int = option(0, "detection processes (0: one per core)", min=0)
+    executor: str = option("local", "where detection runs: local processes or a Dask cluster",
+                           choices=("local", "dask"))
+    scheduler: str = option("", "Dask scheduler address (executor: dask), e.g. tcp://host:8786")
 
 
 def _nearest(key, valid):

@@ -1,0 +1,1 @@
+"""What users run: `fisheye run` (detect -> match -> adjust -> report) and `fisheye compare`."""

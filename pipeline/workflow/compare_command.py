@@ -1,0 +1,17 @@
+"""`fisheye compare CONFIG [--out DIR]`: the paper's model-by-parameter-set tables."""
+
+from pipeline import config
+from pipeline.workflow import stages
+from pipeline.workflow.compare_output import write_comparison
+from pipeline.workflow.run import adjust_to_json, output_dir
+
+
+def main(args):
+    cfg = config.load(args.config)
+    out_dir = output_dir(cfg, args.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    reference = stages.read_reference(cfg)
+    measured = stages.measure(cfg, out_dir)
+    write_comparison(cfg, measured.observations, reference, out_dir, adjust_to_json)
+    print(f"comparison: {out_dir / 'comparison.csv'}")
+    return 0

@@ -1,0 +1,113 @@
+"""`fisheye run`: load -> detect -> match -> adjust -> report into one output folder.
+
+The folder holds observations.csv, results.json, report.html, config.effective.yaml, run.log
+and, with report.compare, comparison.csv / comparison.md. results.json is written atomically
+and only for a converged adjustment; a stale one from an earlier run is removed first.
+"""
+
+import dataclasses
+import logging
+import time
+from pathlib import Path
+
+from pipeline import config, io
+from pipeline.errors import PipelineError
+from pipeline.report.html import write_report
+from pipeline.workflow import stages
+from pipeline.workflow.compare_output import write_comparison
+
+log = logging.getLogger("pipeline")
+
+
+@dataclasses.dataclass
+class RunSummary:
+    config: str
+    status: str = "failed"          # ok | failed | not converged
+    message: str = ""
+    out_dir: str = ""
+    images: int = 0
+    observations: int = 0
+    sigma0_px: float | None = None
+    report: str = ""
+    seconds: float = 0.0
+    exit_code: int = 0
+    image_failures: list = dataclasses.field(default_factory=list)
+
+
+def adjust_to_json(observations, reference, camera_cfg, settings):
+    """The adjustment as a results.json dict (the engine's result object stays inside)."""
+    from pipeline.adjust import adjust
+
+    return adjust(observations, reference, camera_cfg, settings).to_json()
+
+
+class _LogToFile:
+    """Attach a run.log handler to the package logger for the duration of one run."""
+
+    def __init__(self, path):
+        self.handler = logging.FileHandler(path, mode="w", encoding="utf-8")
+        self.handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: "
+                                                    "%(message)s"))
+
+    def __enter__(self):
+        log.addHandler(self.handler)
+        log.setLevel(logging.INFO)
+        return self
+
+    def __exit__(self, *exc):
+        log.removeHandler(self.handler)
+        self.handler.close()
+
+
+def output_dir(cfg, out):
+    return Path(out) if out else Path(cfg.output.dir)
+
+
+def run_config(path, out=None, force=False, compare=None):
+    """Run one config; never raises for bad input or failed adjustments: see the summary."""
+    summary = RunSummary(config=str(path))
+    start = time.perf_counter()
+    try:
+        cfg = config.load(path)
+        out_dir = output_dir(cfg, out)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        summary.out_dir = str(out_dir)
+        with _LogToFile(out_dir / "run.log"):
+            _run(cfg, out_dir, force, summary, cfg.report.compare if compare is None else compare)
+    except PipelineError as exc:
+        summary.message = str(exc)
+        summary.exit_code = exc.exit_code
+        summary.status = "not converged" if exc.exit_code == 1 else "failed"
+        log.error("%s: %s", path, exc)
+    summary.seconds = time.perf_counter() - start
+    return summary
+
+
+def _run(cfg, out_dir, force, summary, compare):
+    config.dump(cfg, out_dir / "config.effective.yaml")
+    stale = out_dir / "results.json"
+    stale.unlink(missing_ok=True)
+    reference = stages.read_reference(cfg)
+    measured = stages.measure(cfg, out_dir, force)
+    summary.image_failures = [row for row in measured.summary if row.get("status") != "ok"]
+    obs = measured.observations
+    summary.images, summary.observations = len(obs.image_names()), len(obs)
+    log.info("%d observations in %d images%s", len(obs), summary.images,
+             " (detection cached)" if measured.cached else "")
+    results = adjust_to_json(obs, reference, cfg.camera, cfg.adjustment)
+    io.write_json(out_dir / "results.json", results)
+    summary.sigma0_px = results["sigma0_px"]
+    log.info("adjustment: sigma0 %.4f px, %s", results["sigma0_px"],
+             "converged" if results["converged"] else "NOT converged")
+    comparison_rows = comparison_results = None
+    if compare:
+        outcome = write_comparison(cfg, obs, reference, out_dir, adjust_to_json)
+        comparison_rows = outcome.rows
+        comparison_results = {m: r for (a, m, p), r in outcome.results.items()
+                              if a == "bundle" and p == "+A"}
+    report = write_report(out_dir / "report.html", results, obs,
+                          comparison_rows=comparison_rows, comparison_results=comparison_results,
+                          overlays=measured.overlays if cfg.report.overlays else (),
+                          title=f"Fisheye calibration: {Path(summary.config).name}")
+    summary.report = str(report)
+    summary.status = "ok" if results["converged"] else "not converged"

@@ -1,0 +1,63 @@
+"""The stages of a run, each reading and writing the run folder, with caching.
+
+detect (cached under a hash of images, reference and target settings) -> observations.csv;
+adjust -> results.json; report -> report.html.
+"""
+
+import dataclasses
+import logging
+import shutil
+from pathlib import Path
+
+from pipeline import config, io
+from pipeline.errors import InputError
+from pipeline.workflow.cache import StageCache, stage_key
+
+log = logging.getLogger(__name__)
+
+
+@dataclasses.dataclass(frozen=True)
+class Measured:
+    observations: io.Observations
+    path: Path                    # observations.csv in the run folder
+    overlays: tuple = ()          # detection overlay images
+    summary: tuple = ()           # per-image summary rows (name, status, counts...)
+    cached: bool = False
+
+
+def read_reference(cfg):
+    if not cfg.input.reference:
+        raise InputError("config input.reference is not set: give the reference.csv of the "
+                         "object points")
+    return io.read_reference(cfg.input.reference)
+
+
+def measure(cfg, out_dir, force=False):
+    """Observations of the run: from input.observations, else by detection (cached)."""
+    out_dir = Path(out_dir)
+    target = out_dir / "observations.csv"
+    if cfg.input.observations and not cfg.input.images:
+        observations = io.read_observations(cfg.input.observations)
+        if Path(cfg.input.observations).resolve() != target.resolve():
+            shutil.copyfile(cfg.input.observations, target)
+        return Measured(observations, target)
+    if not cfg.input.images:
+        raise InputError("config input: set images (a folder or glob) or observations (a csv)")
+    from pipeline.detect import command as detect_command
+
+    images = detect_command.list_images(cfg.input.images)
+    files = [*images, *(p for p in (cfg.input.reference, cfg.input.approximate) if p)]
+    settings = {"camera": config.to_dict(cfg.camera), "targets": config.to_dict(cfg.targets)}
+    cache = StageCache(out_dir / ".cache")
+    key = stage_key("detect", settings, files)
+    folder = None if force else cache.lookup("detect", key)
+    cached = folder is not None
+    if not cached:
+        folder = cache.begin("detect", key)
+        detect_command.detect_to_folder(cfg, folder)
+        cache.commit(folder)
+    else:
+        log.info("detection: cached in %s", folder)
+    shutil.copyfile(folder / "observations.csv", target)
+    overlays = tuple(sorted((folder / "overlays").glob("*")))
+    return Measured(io.read_observations(target), target, overlays, cached=cached)

@@ -73,3 +73,15 @@ def test_cli_exits_2_with_a_one_line_message(tmp_path):
     assert proc.returncode == 2
     assert "did you mean 'model'" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+
+
+def test_template_lists_every_key_and_is_current():
+    from pathlib import Path
+
+    from pipeline.config_template import template
+
+    path = Path(__file__).parents[1] / "configs" / "template.yaml"
+    assert path.read_text(encoding="utf-8") == template(), (
+        "configs/template.yaml is stale: run `python -m pipeline.config_template > "
+        "configs/template.yaml`")
+    assert config.load(path) == config.build(config.RunConfig, {}, "", path.parent)

@@ -1,0 +1,79 @@
+"""Robust resection on unit rays and forward intersection against known truth."""
+
+import numpy as np
+import pytest
+
+from pipeline.adjust.initial import forward_intersection, p3p, refine_exterior, robust_resection
+from pipeline.adjust.simulate import TRUTH_PARAMS, room_block
+from pipeline.camera import Camera, rotation_matrix
+
+
+def camera(params=TRUTH_PARAMS):
+    return Camera("equisolid", 4500, 3000, 0.008, params)
+
+
+def image_data(block, j):
+    name = block.image_names[j]
+    index = block.reference.index()
+    pick = np.array([i == name for i in block.observations.images])
+    ids = np.array(block.observations.ids)[pick]
+    return block.observations.uv_px[pick], block.reference.xyz_m[[index[i] for i in ids]]
+
+
+def test_p3p_recovers_random_poses():
+    rng = np.random.default_rng(1)
+    rot = rotation_matrix(rng.uniform(-3, 3, (200, 3)))
+    centre = rng.normal(size=(200, 3))
+    points = centre[:, None] + rng.normal(size=(200, 3, 3)) * 3
+    d = np.einsum("tji,tnj->tni", rot, points - centre[:, None])  # any direction, also > 90 deg
+    r, c, ok = p3p(d / np.linalg.norm(d, axis=-1, keepdims=True), points)
+    err = (np.linalg.norm(c - centre[:, None], axis=-1)
+           + np.linalg.norm(r - rot[:, None], axis=(2, 3)))
+    assert np.where(ok, err, np.inf).min(1).max() < 1e-6
+
+
+@pytest.mark.parametrize("j", range(9))  # up, down, horizontal incl. gimbal lock, oblique
+def test_robust_resection_every_attitude_with_outliers(j):
+    rng = np.random.default_rng(j)
+    block = room_block(rng, noise_px=0.2)
+    uv, points = image_data(block, j)
+    uv = uv.copy()
+    bad = rng.choice(len(uv), 10, replace=False)
+    uv[bad] += rng.uniform(50, 300, (10, 2)) * rng.choice([-1, 1], (10, 2))
+    est = robust_resection(uv, points, camera(), rng=np.random.default_rng(0), threshold_px=3.0)
+    assert est.ok, est.message
+    assert not est.inliers[bad].any()
+    assert est.inliers.sum() >= len(uv) - 10 - 2
+    assert est.rms_px < 0.5
+    assert np.abs(est.exterior[:3] - block.exteriors[j, :3]).max() < 2e-3
+    assert np.abs(est.rotation - rotation_matrix(block.exteriors[j, 3:])).max() < 1e-3
+
+
+def test_resection_failure_is_data():
+    pts = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0], [4, 0, 0.0]])  # collinear
+    uv = np.array([[2000, 1500], [2100, 1500], [2200, 1500], [2300, 1500], [2400, 1500.0]])
+    est = robust_resection(uv, pts, camera(), rng=np.random.default_rng(0))
+    assert not est.ok and "collinear" in est.message
+    est = robust_resection(uv[:3], pts[:3], camera(), rng=np.random.default_rng(0))
+    assert not est.ok and "at least 4" in est.message
+
+
+def test_refine_exterior_from_a_rough_start():
+    block = room_block(np.random.default_rng(3))
+    uv, points = image_data(block, 6)
+    start = block.exteriors[6] + np.array([0.2, -0.1, 0.15, 0.05, -0.04, 0.06])
+    est = refine_exterior(uv, points, camera(), start)
+    assert est.ok and est.rms_px < 1e-6
+    assert np.abs(est.exterior[:3] - block.exteriors[6, :3]).max() < 1e-8
+
+
+def test_forward_intersection():
+    rng = np.random.default_rng(5)
+    points = rng.uniform(-2, 2, (50, 3))
+    centres = np.array([[0, 0, 5.0], [3, 0, 5], [0, 3, 5], [-3, -3, 0]])
+    index = np.repeat(np.arange(50), 4)
+    c = np.tile(centres, (50, 1))
+    est, ok = forward_intersection(points[index] - c, c, index, 50)
+    assert ok.all() and np.abs(est - points).max() < 1e-10
+    _, ok = forward_intersection(c - points[index], c, index, 50)  # rays pointing away
+    assert not ok.any()

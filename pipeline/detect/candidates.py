@@ -1,0 +1,100 @@
+"""Disc candidates from local contrast: threshold against a local mean, connected components,
+then cheap shape and surround tests; the survivors go to the subpixel fit (ellipse.py).
+
+The threshold is a ratio to the local mean (a box mean over a window wider than the largest
+target), so it follows uneven light: a bright disc is brighter than `ratio` times its
+neighbourhood, a dark dot darker than its neighbourhood divided by `ratio`.
+"""
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A connected component: centroid (u, v) px, moment ellipse A (p^T A p = 1), area px."""
+
+    centre: np.ndarray
+    shape: np.ndarray
+    area: int
+    bbox: tuple  # x, y, w, h
+    fill: float  # area over the area of its moment ellipse (1 for a filled ellipse)
+
+
+@dataclass(frozen=True)
+class Rejected:
+    centre: np.ndarray
+    reason: str
+    diameter_px: float = float("nan")
+
+
+def signal(image, polarity):
+    """Image with the targets bright: itself for bright discs, inverted for dark dots."""
+    return image if polarity == "bright" else 1.0 - image
+
+
+def binary(sig, window_px, ratio):
+    """Pixels brighter than `ratio` x their local box mean (uint8 0/1)."""
+    k = int(window_px) | 1
+    # The local mean on a 4x smaller image is as good for a threshold and 16x cheaper.
+    small = cv2.resize(sig, (max(sig.shape[1] // 4, 1), max(sig.shape[0] // 4, 1)),
+                       interpolation=cv2.INTER_AREA)
+    mean_small = cv2.blur(small, (max(k // 4, 3) | 1,) * 2, borderType=cv2.BORDER_REFLECT)
+    mean = cv2.resize(mean_small, (sig.shape[1], sig.shape[0]), interpolation=cv2.INTER_LINEAR)
+    return (sig > ratio * mean + 0.01).astype(np.uint8)
+
+
+def components(mask, min_area, max_area, min_fill=0.35):
+    """Candidates from a binary mask, filtered by area and bounding-box fill; also rejections
+    of components that are target-sized but the wrong shape."""
+    n, labels, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    stats, cents = stats[1:], cents[1:]
+    area = stats[:, cv2.CC_STAT_AREA]
+    w, h = stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT]
+    sized = (area >= min_area) & (area <= max_area)
+    fill = area / np.maximum(w * h, 1)
+    keep = sized & (fill >= min_fill)
+    out, rejected = [], []
+    for i in np.flatnonzero(sized & ~keep):
+        rejected.append(Rejected(cents[i], "component not compact (fill of its box)"))
+    for i in np.flatnonzero(keep):
+        x, y, bw, bh = (int(v) for v in stats[i, :4])
+        roi = (labels[y:y + bh, x:x + bw] == i + 1).astype(np.uint8)
+        m = cv2.moments(roi, binaryImage=True)
+        cov = np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / m["m00"]
+        # A uniform ellipse with semi-axes a, b has second moments a^2/4, b^2/4.
+        if np.linalg.det(cov) <= 1e-6:
+            rejected.append(Rejected(cents[i], "degenerate component"))
+            continue
+        # Thresholding a blurred disc cuts it short by about half a pixel all round; without
+        # that margin a 4 px disc's start ellipse and surround ring would be too small.
+        shape = np.linalg.inv(4.0 * (cov + 0.25 * np.eye(2)))
+        out.append(Candidate(np.array([x + m["m10"] / m["m00"], y + m["m01"] / m["m00"]]),
+                             shape, int(area[i]), (x, y, bw, bh),
+                             float(m["m00"] / (4.0 * np.pi * np.sqrt(np.linalg.det(cov))))))
+    return out, rejected
+
+
+def surround(sig, centre, shape, inner=1.3, outer=1.75):
+    """Levels of the disc core and of a ring around it: (core p50, ring p50, ring p90) or
+    None if the ring leaves the image."""
+    h, w = sig.shape
+    semi = 1.0 / np.sqrt(np.linalg.eigvalsh(shape).min())
+    half = int(np.ceil(outer * semi)) + 1
+    u0, v0 = int(round(centre[0])), int(round(centre[1]))
+    if u0 - half < 0 or v0 - half < 0 or u0 + half >= w or v0 + half >= h:
+        return None
+    ys, xs = np.mgrid[v0 - half:v0 + half + 1, u0 - half:u0 + half + 1]
+    px, py = xs - centre[0], ys - centre[1]
+    rho2 = shape[0, 0] * px * px + 2 * shape[0, 1] * px * py + shape[1, 1] * py * py
+    patch = sig[v0 - half:v0 + half + 1, u0 - half:u0 + half + 1]
+    ring = patch[(rho2 > inner * inner) & (rho2 < outer * outer)]
+    core = patch[rho2 < 0.3]
+    if core.size == 0:
+        core = patch.ravel()[[rho2.argmin()]]
+    if ring.size < 6:
+        return None
+    lo, mid, hi = np.percentile(ring, [10, 50, 90])
+    return float(np.median(core)), float(mid), float(hi), float(lo)

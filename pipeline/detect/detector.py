@@ -1,0 +1,205 @@
+"""detect(image, targets_cfg) -> Detections: every disc measured in one image, coded ones with
+their marker id, and every rejected candidate with its reason.
+
+Order: candidates (local contrast, components, shape, surround) -> subpixel model fit
+(ellipse.py) -> quality tests -> ArUco markers, each claiming the disc at its SPEC offset
+(coded.py; a disc the candidates missed is fitted at the marker's prediction). Identification
+of uncoded discs and the geometric check of marker ids come later (pipeline.match).
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline.detect import candidates as cand
+from pipeline.detect import coded
+from pipeline.detect.ellipse import fit_disc
+from pipeline.detect.imageio import GreenImage, from_array, linear_to_srgb8
+
+
+@dataclass(frozen=True)
+class Detection:
+    """A measured disc: centre (u, v) px, std (su, sv) px, marker id (None if uncoded), quality."""
+
+    uv_px: np.ndarray
+    std_px: np.ndarray
+    marker_id: int | None
+    diameter_px: float
+    axis_ratio: float
+    contrast: float
+    fit_rms: float      # relative to the contrast
+    blur_px: float
+    shape: np.ndarray = field(repr=False)
+
+
+@dataclass
+class Detections:
+    """All discs of one image, rejected candidates with reasons, and the markers read."""
+
+    image_shape: tuple
+    accepted: list
+    rejected: list
+    markers: list
+    marker_rejections: list = field(default_factory=list)  # (Marker, reason)
+
+    @property
+    def uv_px(self):
+        return np.array([d.uv_px for d in self.accepted]).reshape(-1, 2)
+
+    @property
+    def std_px(self):
+        return np.array([d.std_px for d in self.accepted]).reshape(-1, 2)
+
+    @property
+    def marker_ids(self):
+        return [d.marker_id for d in self.accepted]
+
+    def summary(self):
+        n_coded = sum(d.marker_id is not None for d in self.accepted)
+        return {"found": len(self.accepted), "coded": n_coded,
+                "uncoded": len(self.accepted) - n_coded, "rejected": len(self.rejected),
+                "markers": len(self.markers), "markers_rejected": len(self.marker_rejections)}
+
+
+def _as_green(image):
+    return image if isinstance(image, GreenImage) else from_array(image)
+
+
+def quality_reason(fit, cfg):
+    """Why a fit is not a target ('' if it is one)."""
+    if not fit.ok:
+        return fit.reason
+    axes = fit.axes_px
+    contrast = fit.contrast
+    if contrast <= 0:
+        return "wrong polarity"
+    top = max(abs(fit.inner), abs(fit.outer), 1e-9)
+    if contrast / top < cfg.min_contrast:
+        return "contrast too low"
+    if fit.relative_rms > cfg.max_fit_rms:
+        return "disc model does not fit (partly hidden, glare or not a disc)"
+    if not cfg.min_diameter_px <= fit.diameter_px <= cfg.max_diameter_px:
+        return "size out of range"
+    if axes[1] < cfg.min_axis_ratio * axes[0]:
+        return "too elongated"
+    if fit.blur_px > max(0.5 * axes[1], 1.5):
+        return "edge too blurred for its size"
+    return ""
+
+
+def _measure(sig, valid, candidate_centre, shape, cfg):
+    fit = fit_disc(sig, candidate_centre, shape, valid=valid)
+    return fit, quality_reason(fit, cfg)
+
+
+def _detection(fit, marker_id=None):
+    axes = fit.axes_px
+    return Detection(fit.centre, fit.std, marker_id, fit.diameter_px, float(axes[1] / axes[0]),
+                     float(fit.contrast), float(fit.relative_rms), float(fit.blur_px), fit.shape)
+
+
+def _surround_reason(sig, c):
+    levels = cand.surround(sig, c.centre, c.shape)
+    if levels is None:
+        return "too close to the image border"
+    core, mid, hi, lo = levels
+    if core - mid <= 0:
+        return "not brighter than its surround"
+    # The surround of a disc is one flat level (the black square, or the paper of a dark
+    # dot): its spread must be small against the disc's contrast.
+    if hi - lo > 0.5 * (core - mid):
+        return "surround not uniform (not a target disc)"
+    return ""
+
+
+def find_discs(sig, valid, cfg):
+    """Fitted discs and rejections from candidates of the target-bright signal image."""
+    min_area = max(int(np.pi / 4 * (cfg.min_diameter_px * 0.6) ** 2), 3)
+    max_area = int(np.pi / 4 * cfg.max_diameter_px ** 2 * 1.3)
+    window = 2.5 * cfg.max_diameter_px
+    mask = cand.binary(sig, window, cfg.threshold_ratio)
+    comps, rejected = cand.components(mask, min_area, max_area)
+    fits = []
+    for c in comps:
+        if not 0.75 < c.fill < 1.25:
+            rejected.append(cand.Rejected(c.centre, "component not elliptical"))
+            continue
+        reason = _surround_reason(sig, c)
+        if reason:
+            rejected.append(cand.Rejected(c.centre, reason))
+            continue
+        fit, reason = _measure(sig, valid, c.centre, c.shape, cfg)
+        if reason:
+            rejected.append(cand.Rejected(fit.centre if fit.ok else c.centre, reason,
+                                          fit.diameter_px if fit.ok else np.nan))
+            continue
+        fits.append(fit)
+    return _unique(fits, rejected), rejected
+
+
+def _unique(fits, rejected):
+    """Drop the second of two fits that converged onto the same disc."""
+    keep = []
+    for f in sorted(fits, key=lambda f: f.relative_rms):
+        if any(np.hypot(*(f.centre - k.centre)) < 0.5 * k.diameter_px for k in keep):
+            rejected.append(cand.Rejected(f.centre, "duplicate of another disc"))
+            continue
+        keep.append(f)
+    return keep
+
+
+def detect(image, cfg, markers=True):
+    """Detections of one image (array or GreenImage) under TargetsConfig `cfg`."""
+    green = _as_green(image)
+    sig = cand.signal(green.data, cfg.polarity)
+    fits, rejected = find_discs(sig, green.valid, cfg)
+    result = Detections(green.shape, [], rejected, [])
+    found_markers = []
+    if markers and cfg.polarity == "bright":
+        dictionary = coded.get_dictionary(cfg.dictionary)
+        found_markers, _ = coded.detect_markers(linear_to_srgb8(green.data), dictionary,
+                                                cfg.min_marker_px, cfg.marker_side,
+                                                cfg.marker_offset)
+    fits = _drop_marker_modules(fits, found_markers, rejected)
+    fits = _fit_missing_coded(sig, green.valid, fits, found_markers, cfg, rejected)
+    uv = np.array([f.centre for f in fits]).reshape(-1, 2)
+    diam = np.array([f.diameter_px for f in fits])
+    pick, reasons = coded.assign_discs(found_markers, uv, diam)
+    ids = [None] * len(fits)
+    for m, k, reason in zip(found_markers, pick, reasons):
+        if k >= 0:
+            ids[k] = m.marker_id
+            result.markers.append(m)
+        else:
+            result.marker_rejections.append((m, reason))
+    result.accepted = [_detection(f, i) for f, i in zip(fits, ids)]
+    return result
+
+
+def _drop_marker_modules(fits, markers, rejected):
+    """White modules of a marker can look like discs: drop fits inside a marker quad."""
+    if not markers or not fits:
+        return fits
+    inside = coded.inside_markers([f.centre for f in fits], markers, margin=0.02)
+    for f in np.array(fits, dtype=object)[inside]:
+        rejected.append(cand.Rejected(f.centre, "inside an ArUco marker"))
+    return [f for f, i in zip(fits, inside) if not i]
+
+
+def _fit_missing_coded(sig, valid, fits, markers, cfg, rejected):
+    """A marker whose disc no candidate found: fit the disc at the marker's prediction."""
+    uv = np.array([f.centre for f in fits]).reshape(-1, 2)
+    added = []
+    for m in markers:
+        if len(uv) and np.min(np.hypot(*(m.to_local(uv).T))) < 1.0:
+            continue
+        centre, shape = m.disc_prediction()
+        if not np.all(np.isfinite(centre)):
+            continue
+        fit, reason = _measure(sig, valid, centre, shape, cfg)
+        if reason:
+            continue
+        if any(np.hypot(*(fit.centre - a.centre)) < 0.5 * a.diameter_px for a in added):
+            continue
+        added.append(fit)
+    return fits + added

@@ -33,6 +33,9 @@ def _rectify_args(parser):
     parser.add_argument("--view", required=True,
                         choices=("perspective", "cylindrical", "equirectangular"))
     parser.add_argument("--out", metavar="DIR")
+    from pipeline.use.options import add_rectify_options  # docs/using.md
+
+    add_rectify_options(parser)
 
 
 def _export_args(parser):
@@ -40,6 +43,16 @@ def _export_args(parser):
     parser.add_argument("--to", required=True, dest="format",
                         choices=("opencv-fisheye", "opencv", "colmap", "json"))
     parser.add_argument("--out", required=True, metavar="PATH")
+    from pipeline.use.options import add_export_options
+
+    add_export_options(parser)
+
+
+def _targets_args(parser):
+    _config_args(parser)
+    from pipeline.use.options import add_targets_options
+
+    add_targets_options(parser)
 
 
 # name: (implementation "module:function", help, argument builder)
@@ -59,7 +72,7 @@ COMMANDS = {
     "export": ("pipeline.use.export_command:main",
                "opencv-fisheye, opencv, colmap, json", _export_args),
     "targets": ("pipeline.use.targets_command:main",
-                "printable target sheets (PDF, PNG)", _config_args),
+                "printable target sheets (PDF, PNG)", _targets_args),
 }
 
 

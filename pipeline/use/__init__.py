@@ -1,0 +1,1 @@
+"""Using a calibration: rectified views, exports to other software, printable targets."""

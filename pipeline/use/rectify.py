@@ -1,0 +1,161 @@
+"""Rectified views of fisheye images: remap tables from the forward model, applied in batch.
+
+For each output pixel the view gives a ray; projecting that ray with the calibrated model
+(pipeline.camera, exact, no iteration) gives the source pixel. The tables are built once per
+distinct camera and applied with cv2.remap. Output pixels whose ray the model cannot image, or
+that fall off the sensor, get no source: black, or transparent with --transparent.
+"""
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from pipeline.camera import Camera, angles_from_matrix, rad_to_gon, rotation_matrix
+from pipeline.errors import InputError
+
+INTERPOLATIONS = {"linear": cv2.INTER_LINEAR, "cubic": cv2.INTER_CUBIC,
+                  "lanczos": cv2.INTER_LANCZOS4}
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+_NO_SOURCE = -1.0e4  # far outside any image, so BORDER_CONSTANT fills it
+
+
+@dataclass(frozen=True)
+class RemapTables:
+    """cv2.remap tables (float32, H x W) and the mask of output pixels with a source."""
+
+    map_x: np.ndarray
+    map_y: np.ndarray
+    valid: np.ndarray
+
+
+def remap_tables(camera, view):
+    """Source pixel of every output pixel of `view`, through the forward model of `camera`."""
+    uv, valid = camera.project_px(view.rays())
+    map_x = np.where(valid, uv[..., 0], _NO_SOURCE).astype(np.float32)
+    map_y = np.where(valid, uv[..., 1], _NO_SOURCE).astype(np.float32)
+    return RemapTables(map_x, map_y, valid)
+
+
+def _full_scale(dtype):
+    return np.iinfo(dtype).max if np.issubdtype(dtype, np.integer) else 1.0
+
+
+def apply_tables(image, tables, interpolation="linear", transparent=False):
+    """The rectified image; with `transparent` an alpha channel marks pixels with a source."""
+    flag = INTERPOLATIONS[interpolation]
+    out = cv2.remap(image, tables.map_x, tables.map_y, flag, borderMode=cv2.BORDER_CONSTANT,
+                    borderValue=0)
+    if not transparent:
+        return out
+    # The alpha channel is the remapped coverage of the sensor, so it fades over the last
+    # half pixel exactly as the image does.
+    ones = np.full(image.shape[:2], _full_scale(image.dtype), image.dtype)
+    alpha = cv2.remap(ones, tables.map_x, tables.map_y, cv2.INTER_LINEAR,
+                      borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    if out.ndim == 2:
+        out = cv2.cvtColor(out, cv2.COLOR_GRAY2BGR)
+    elif out.shape[2] == 4:
+        out = out[..., :3]
+    return np.dstack([out, alpha])
+
+
+def exterior_of_view(exterior, rotation):
+    """(X0, Y0, Z0 [m], omega, phi, kappa [gon]) of a view of an image with known exterior."""
+    r_view = rotation_matrix(exterior[3:6]) @ rotation
+    angles = rad_to_gon(angles_from_matrix(r_view))
+    return dict(zip(("X0", "Y0", "Z0", "omega", "phi", "kappa"),
+                    [*map(float, exterior[:3]), *map(float, angles)]))
+
+
+def view_camera(view, pixel_size_mm):
+    """The perspective view as a Camera of our models (c = focal length), for camera files."""
+    c_mm = view.focal_px * pixel_size_mm
+    return Camera.from_parameters("perspective", view.width_px, view.height_px, pixel_size_mm,
+                                  {"c": c_mm})
+
+
+def find_images(inputs):
+    """Image files named directly or found (non-recursively) in the given folders."""
+    files = []
+    for item in map(Path, inputs):
+        if item.is_dir():
+            files += sorted(p for p in item.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+        elif item.is_file():
+            files.append(item)
+        else:
+            raise InputError(f"{item}: no such image or folder")
+    if not files:
+        raise InputError(f"no images ({', '.join(IMAGE_SUFFIXES)}) in {', '.join(map(str, inputs))}")
+    stems = [p.stem for p in files]
+    duplicate = next((s for s in stems if stems.count(s) > 1), None)
+    if duplicate:
+        raise InputError(f"two input images are called {duplicate!r}; outputs would collide, "
+                         "rectify the folders separately")
+    return files
+
+
+def output_path(out_dir, source, view_kind, transparent):
+    suffix = source.suffix.lower()
+    if transparent and suffix not in (".png", ".tif", ".tiff"):
+        suffix = ".png"  # JPEG has no alpha channel
+    return Path(out_dir) / f"{source.stem}_{view_kind}{suffix}"
+
+
+@dataclass(frozen=True)
+class RectifyResult:
+    """One image's outcome: the written file, or the reason it failed."""
+
+    source: Path
+    output: Path | None
+    error: str = ""
+
+
+class _TableCache:
+    """Tables of the common camera, built once; an image with its own interior orientation
+    (results.json per_image) gets its own tables, not kept, so memory stays bounded."""
+
+    def __init__(self, view, common):
+        self.view, self.common = view, common
+        self.common_tables = remap_tables(common, view)
+
+    def get(self, camera):
+        if camera is self.common:
+            return self.common_tables
+        return remap_tables(camera, self.view)
+
+
+def _rectify_one(source, cameras, cache, view, out_dir, interpolation, transparent, sidecar):
+    image = cv2.imread(str(source), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        return RectifyResult(source, None, "not a readable image")
+    camera = cameras.for_image(source.stem)
+    if image.shape[:2] != (camera.height_px, camera.width_px):
+        return RectifyResult(source, None, f"{image.shape[1]} x {image.shape[0]} px, but the "
+                             f"camera is {camera.width_px} x {camera.height_px} px; rectify "
+                             "full-resolution images of the calibrated camera")
+    out = apply_tables(image, cache.get(camera), interpolation, transparent)
+    target = output_path(out_dir, source, view.kind, transparent)
+    if not cv2.imwrite(str(target), out):
+        return RectifyResult(source, None, f"cannot write {target}")
+    sidecar(source.stem, camera, target.with_suffix(".json"))
+    return RectifyResult(source, target)
+
+
+def rectify_files(cameras, view, files, out_dir, interpolation="linear", transparent=False,
+                  jobs=0, sidecar=None):
+    """Rectify every file; returns a RectifyResult per file (failures carry their reason).
+
+    The common tables are built before the workers start; cv2 releases the GIL in imread,
+    remap and imwrite, so threads run the images in parallel.
+    """
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    cache = _TableCache(view, cameras.common)
+    sidecar = sidecar or (lambda *args: None)
+    workers = jobs or os.cpu_count() or 1
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(lambda f: _rectify_one(f, cameras, cache, view, out_dir,
+                                                    interpolation, transparent, sidecar), files))

@@ -1,0 +1,107 @@
+"""`fisheye rectify RESULTS.json INPUT... --view V`: perspective or panoramic views.
+
+Writes <stem>_<view>.<ext> per image into --out (default: rectified/ beside RESULTS.json) and
+beside it <stem>_<view>.json: the view (K and R for perspective views; ranges for panoramas)
+and, for perspective views, a camera file of the virtual pinhole that this package loads.
+"""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.camera import gon_to_rad, rotation_matrix
+from pipeline.errors import InputError
+from pipeline.io import write_json
+from pipeline.use.camera_file import CameraSet, camera_file_dict, load_cameras
+from pipeline.use.rectify import exterior_of_view, find_images, rectify_files, view_camera
+from pipeline.use.views import PanoramaView, PerspectiveView, view_rotation
+
+DEFAULT_ELEVATION = {"cylindrical": (-60.0, 60.0), "equirectangular": (-90.0, 90.0)}
+
+
+def _rotation(args):
+    if args.rotation_gon is not None:
+        return rotation_matrix(gon_to_rad(args.rotation_gon))
+    return view_rotation(*args.direction, args.roll)
+
+
+def axis_px_per_rad(camera):
+    """Pixels per radian on the optical axis: c / p for every model of SPEC section 2."""
+    return camera.params[0] / camera.pixel_size_mm
+
+
+def build_view(args, camera):
+    """The view the options describe; defaults keep the fisheye's resolution on its axis."""
+    rotation = _rotation(args)
+    scale = axis_px_per_rad(camera)
+    if args.view == "perspective":
+        if not 0.0 < args.fov < 180.0:
+            raise InputError(f"--fov {args.fov}: a perspective view needs 0 < fov < 180 deg")
+        if args.size:
+            width, height = args.size
+        else:
+            width = height = int(round(2.0 * scale * np.tan(np.radians(args.fov) / 2.0)))
+        _check_size(width, height)
+        return PerspectiveView(width, height, args.fov, rotation)
+    az = tuple(args.azimuth_range)
+    el = tuple(args.elevation_range or DEFAULT_ELEVATION[args.view])
+    if not (az[0] < az[1] and az[1] - az[0] <= 360.0):
+        raise InputError(f"--azimuth-range {az[0]} {az[1]}: need FROM < TO within one turn")
+    limit = 90.0 if args.view == "equirectangular" else 89.0
+    if not (-limit <= el[0] < el[1] <= limit):
+        raise InputError(f"--elevation-range {el[0]} {el[1]}: need FROM < TO within "
+                         f"+/-{limit:g} deg for a {args.view} panorama")
+    if args.size:
+        width, height = args.size
+    else:
+        ppd = args.px_per_deg or scale * np.pi / 180.0
+        if ppd <= 0:
+            raise InputError(f"--px-per-deg {ppd}: must be positive")
+        width = int(round((az[1] - az[0]) * ppd))
+        span = (np.radians(el[1] - el[0]) if args.view == "equirectangular"
+                else np.tan(np.radians(el[1])) - np.tan(np.radians(el[0])))
+        height = int(round(span * ppd * 180.0 / np.pi))
+    _check_size(width, height)
+    return PanoramaView(args.view, width, height, az, el, rotation)
+
+
+def _check_size(width, height):
+    if not (0 < width <= 30000 and 0 < height <= 30000):
+        raise InputError(f"output size {width} x {height} px: give --size W H between 1 and 30000")
+
+
+def sidecar_writer(view, cameras, results_path):
+    """A function writing the view description beside each output image."""
+    def write(stem, camera, path):
+        data = {"view": view.kind, "source_image": stem, "calibration": str(results_path),
+                "width_px": view.width_px, "height_px": view.height_px,
+                "R_camera_from_view": view.rotation.tolist(), **view.describe()}
+        exterior = cameras.exterior.get(stem)
+        if view.kind == "perspective":
+            virtual = view_camera(view, camera.pixel_size_mm)
+            data.update(camera_file_dict(CameraSet(virtual)))
+        if exterior is not None:
+            data["exterior"] = exterior_of_view(exterior, view.rotation)
+        write_json(path, data)
+    return write
+
+
+def main(args):
+    cameras = load_cameras(args.results)
+    view = build_view(args, cameras.common)
+    files = find_images(args.inputs)
+    out_dir = Path(args.out) if args.out else Path(args.results).parent / "rectified"
+    if args.jobs < 0:
+        raise InputError(f"--jobs {args.jobs}: give 0 (one per core) or more")
+    results = rectify_files(cameras, view, files, out_dir, args.interpolation, args.transparent,
+                            args.jobs, sidecar_writer(view, cameras, args.results))
+    failed = [r for r in results if r.error]
+    for r in failed:
+        print(f"fisheye rectify: skipped {r.source}: {r.error}", file=sys.stderr)
+    print(f"{len(results) - len(failed)} of {len(results)} image(s) -> {out_dir} "
+          f"({view.kind}, {view.width_px} x {view.height_px} px)")
+    if failed:
+        raise InputError(f"{len(failed)} of {len(results)} image(s) failed, first "
+                         f"{failed[0].source}: {failed[0].error}")
+    return 0

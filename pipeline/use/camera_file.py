@@ -73,7 +73,8 @@ def _parameters(mapping, where, base=None):
 def _camera(sensor, params, where):
     model = _need(sensor, "model", where)
     try:
-        width, height = int(_need(sensor, "width_px", where)), int(_need(sensor, "height_px", where))
+        width = int(_need(sensor, "width_px", where))
+        height = int(_need(sensor, "height_px", where))
         pitch = _number(_need(sensor, "pixel_size_mm", where), f"{where}.pixel_size_mm")
         return Camera(model, width, height, pitch, params)
     except KeyError as exc:  # unknown model name from the camera registry

@@ -89,7 +89,8 @@ def find_images(inputs):
         else:
             raise InputError(f"{item}: no such image or folder")
     if not files:
-        raise InputError(f"no images ({', '.join(IMAGE_SUFFIXES)}) in {', '.join(map(str, inputs))}")
+        raise InputError(f"no images ({', '.join(IMAGE_SUFFIXES)}) in "
+                         f"{', '.join(map(str, inputs))}")
     stems = [p.stem for p in files]
     duplicate = next((s for s in stems if stems.count(s) > 1), None)
     if duplicate:

@@ -61,7 +61,8 @@ VIEWS = {
 
 def _targets_in(view):
     """3D points (camera frame, 2-4 m away) on a grid over the view, and their view pixels."""
-    u, v = np.meshgrid(np.linspace(30, view.width_px - 30, 7), np.linspace(30, view.height_px - 30, 5))
+    u, v = np.meshgrid(np.linspace(30, view.width_px - 30, 7),
+                       np.linspace(30, view.height_px - 30, 5))
     uv = np.c_[u.ravel(), v.ravel()] + 0.37
     distance = np.linspace(2.0, 4.0, len(uv))[:, None]
     points = view.rays(uv) * distance
@@ -90,8 +91,9 @@ def test_each_target_appears_where_the_view_projects_it(kind):
     error = np.linalg.norm(found - expected, axis=1)
     assert error.max() < 0.1
     # A principal point off by one pixel moves the targets by about that much: the check bites.
+    shift = np.r_[0.0, CAMERA.pixel_size_mm, np.zeros(8)]
     shifted = type(CAMERA)(CAMERA.model, CAMERA.width_px, CAMERA.height_px,
-                           CAMERA.pixel_size_mm, CAMERA.params + np.r_[0, CAMERA.pixel_size_mm, [0] * 8])
+                           CAMERA.pixel_size_mm, CAMERA.params + shift)
     moved = centroids(apply_tables(image, remap_tables(shifted, view)), expected, 9)
     assert np.linalg.norm(moved - expected, axis=1).min() > 0.5
 

@@ -1,0 +1,113 @@
+"""`fisheye export RESULTS.json --to FORMAT --out PATH`: the calibration for other software.
+
+opencv-fisheye: cv2.FileStorage YAML (SPEC section 4: image_width, image_height, K, D (4x1),
+fov_deg, fit_rms_px, fit_max_px); opencv: the same with the rational model, D (8x1) in
+cv2.projectPoints order (k1, k2, p1, p2, k3, k4, k5, k6); colmap: cameras.txt with
+OPENCV_FISHEYE cameras; json: our camera file, loaded again by `fisheye rectify`.
+"""
+
+from pathlib import Path
+
+import cv2
+
+from pipeline.errors import InputError
+from pipeline.io import atomic_write
+from pipeline.use.camera_file import load_cameras, write_camera_file
+from pipeline.use.export import export_fit, sensor_field_deg
+
+OPENCV_MODEL = {"opencv-fisheye": "opencv-fisheye", "opencv": "opencv-rational",
+                "colmap": "opencv-fisheye"}
+
+
+def write_opencv_yaml(path, fit, source=""):
+    """cv2.FileStorage YAML of a fit; extra keys: model, max_incidence_deg, n_rays, source."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp.yaml")  # FileStorage picks the format by suffix
+    storage = cv2.FileStorage(str(tmp), cv2.FILE_STORAGE_WRITE)
+    storage.write("model", fit.model)
+    storage.write("image_width", fit.width_px)
+    storage.write("image_height", fit.height_px)
+    storage.write("K", fit.K)
+    storage.write("D", fit.D.reshape(-1, 1))
+    storage.write("fov_deg", fit.fov_deg)
+    storage.write("max_incidence_deg", fit.max_incidence_deg)
+    storage.write("fit_rms_px", fit.fit_rms_px)
+    storage.write("fit_max_px", fit.fit_max_px)
+    storage.write("n_rays", fit.n_rays)
+    if source:
+        storage.write("source", source)
+    storage.release()
+    tmp.replace(path)
+
+
+def colmap_line(camera_id, fit):
+    """One cameras.txt line: OPENCV_FISHEYE fx fy cx cy k1..k4, principal point +0.5 px."""
+    k = fit.K
+    params = [k[0, 0], k[1, 1], k[0, 2] + 0.5, k[1, 2] + 0.5, *fit.D]
+    return f"{camera_id} OPENCV_FISHEYE {fit.width_px} {fit.height_px} " + \
+        " ".join(f"{p:.12g}" for p in params)
+
+
+def write_colmap(path, fits, source=""):
+    """cameras.txt; fits: [(label, fit)], camera ids 1.. in that order."""
+    def body(handle):
+        handle.write("# Camera list with one line of data per camera:\n"
+                     "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]\n"
+                     f"# Number of cameras: {len(fits)}\n")
+        if source:
+            handle.write(f"# Fitted to {source} by `fisheye export --to colmap`\n")
+        for i, (label, fit) in enumerate(fits, start=1):
+            handle.write(f"# camera {i}: {label}; fit rms {fit.fit_rms_px:.4f} px, max "
+                         f"{fit.fit_max_px:.4f} px up to {fit.max_incidence_deg:.2f} deg\n")
+            handle.write(colmap_line(i, fit) + "\n")
+    atomic_write(path, body)
+
+
+def fitted_field_deg(args, cameras):
+    """--max-incidence-deg, else the calibrated field from results, else the sensor's."""
+    if args.max_incidence_deg is not None:
+        if not 0.0 < args.max_incidence_deg < 180.0:
+            raise InputError(f"--max-incidence-deg {args.max_incidence_deg}: give 0 < deg < 180")
+        return args.max_incidence_deg
+    if cameras.max_incidence_deg is not None:
+        return cameras.max_incidence_deg
+    return sensor_field_deg(cameras.common)
+
+
+def _report(fit, path):
+    print(f"{path}: {fit.model} fit rms {fit.fit_rms_px:.4f} px, max {fit.fit_max_px:.4f} px "
+          f"over {fit.max_incidence_deg:.2f} deg incidence (fov {fit.fov_deg:.2f} deg)")
+
+
+def main(args):
+    cameras = load_cameras(args.results)
+    out = Path(args.out)
+    if args.tolerance_px <= 0:
+        raise InputError(f"--tolerance-px {args.tolerance_px}: must be positive")
+    if args.format == "json":
+        write_camera_file(out, cameras, source=str(args.results))
+        print(f"{out}: camera file ({cameras.common.model}, {len(cameras.per_image)} "
+              "per-image parameter set(s))")
+        return 0
+    field = fitted_field_deg(args, cameras)
+    model = OPENCV_MODEL[args.format]
+    if args.format == "colmap":
+        if out.is_dir():
+            out = out / "cameras.txt"
+        labels = [("common interior orientation", cameras.common)] + \
+            [(f"image {name}", cam) for name, cam in sorted(cameras.per_image.items())]
+        fits = [(label, export_fit(cam, model, field, args.tolerance_px)) for label, cam in labels]
+        write_colmap(out, fits, str(args.results))
+        for _, fit in fits:
+            _report(fit, out)
+        return 0
+    fit = export_fit(cameras.common, model, field, args.tolerance_px)
+    write_opencv_yaml(out, fit, str(args.results))
+    _report(fit, out)
+    if cameras.per_image:
+        print(f"note: {len(cameras.per_image)} image(s) have their own interior orientation; "
+              "this file holds the common one (--to colmap or json keep them all)")
+    return 0
+
+

@@ -92,7 +92,7 @@ def _measure(sig, valid, candidate_centre, shape, cfg):
     return fit, quality_reason(fit, cfg)
 
 
-def _detection(fit, marker_id=None):
+def to_detection(fit, marker_id=None):
     axes = fit.axes_px
     return Detection(fit.centre, fit.std, marker_id, fit.diameter_px, float(axes[1] / axes[0]),
                      float(fit.contrast), float(fit.relative_rms), float(fit.blur_px), fit.shape)
@@ -172,7 +172,7 @@ def detect(image, cfg, markers=True):
             result.markers.append(m)
         else:
             result.marker_rejections.append((m, reason))
-    result.accepted = [_detection(f, i) for f, i in zip(fits, ids)]
+    result.accepted = [to_detection(f, i) for f, i in zip(fits, ids)]
     return result
 
 

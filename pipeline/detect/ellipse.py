@@ -231,7 +231,8 @@ def _gauss_newton(theta, free, xs, ys, values, semi, max_iter, tol_px, huber):
     res = values - value
     cost = float(np.sum(weights * res * res))
     it = 0
-    for it in range(1, max_iter + 1):
+    while it < max_iter:
+        it += 1
         jf = jac[:, free]
         jw = jf * weights[:, None]
         normal = jw.T @ jf

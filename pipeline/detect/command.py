@@ -1,0 +1,231 @@
+"""`fisheye detect CONFIG [--out DIR]`: every image of input.images -> observations.csv.
+
+Per image (in parallel processes, config `jobs`): read the green channel, detect discs and
+markers, identify (verified coded ids, matched uncoded discs) or, with input.approximate,
+measure the listed targets near their positions. Writes to the output folder:
+
+- observations.csv: image,id,u,v,su,sv plus quality columns (kind, diameter_px, axis_ratio,
+  contrast, fit_rms, blur_px);
+- detections.csv: one summary line per image (found, coded, uncoded, unmatched, rejected,
+  status, message); an image that fails is a line with its reason, and the batch goes on;
+- overlays/IMAGE.jpg: the diagnostic overlay of each image.
+
+The detection step is also `detect_to_folder(cfg, folder)` for `fisheye run`.
+"""
+
+import os
+import re
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from pipeline import config, io
+from pipeline.camera import Camera
+from pipeline.detect import overlay
+from pipeline.detect.candidates import signal
+from pipeline.detect.detector import detect
+from pipeline.detect.imageio import IMAGE_SUFFIXES, read_green
+from pipeline.errors import InputError, PipelineError
+
+QUALITY_COLUMNS = ("kind", "diameter_px", "axis_ratio", "contrast", "fit_rms", "blur_px")
+SUMMARY_COLUMNS = ("image", "status", "found", "coded", "uncoded", "unmatched", "rejected",
+                   "markers_rejected", "seconds", "message")
+
+
+def _natural_key(path):
+    return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", Path(path).name)]
+
+
+def list_images(pattern):
+    """Image files of a folder or glob, in natural order; none is an InputError."""
+    if not pattern:
+        raise InputError("config input.images is not set: give a folder or glob of images")
+    path = Path(pattern)
+    if path.is_dir():
+        files = [p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES]
+    else:
+        anchor = Path(path.anchor) if path.is_absolute() else Path(".")
+        rel = str(path.relative_to(anchor)) if path.is_absolute() else str(path)
+        files = [p for p in anchor.glob(rel) if p.suffix.lower() in IMAGE_SUFFIXES]
+    files = sorted((p for p in files if p.is_file()), key=_natural_key)
+    if not files:
+        raise InputError(f"input.images: no PNG, TIFF, JPEG or RAW images match {pattern!r}")
+    names = [p.stem for p in files]
+    dupes = sorted({n for n in names if names.count(n) > 1})
+    if dupes:
+        raise InputError(f"input.images: several files share the name {dupes[0]!r}; image "
+                         "names (file names without extension) must be unique")
+    return files
+
+
+@dataclass
+class ImageResult:
+    name: str
+    rows: list = field(default_factory=list)      # observation rows
+    summary: dict = field(default_factory=dict)
+    error: str = ""
+
+
+@dataclass(frozen=True)
+class Job:
+    """What a worker needs for one image (picklable)."""
+
+    cfg: object
+    reference: object | None
+    approximate: dict | None          # image name -> (ids, uv (N, 2))
+    overlay_dir: str | None
+
+
+def nominal_camera(cam_cfg):
+    return Camera.from_parameters(cam_cfg.model, cam_cfg.width_px, cam_cfg.height_px,
+                                  cam_cfg.pixel_size_mm, {"c": cam_cfg.c_mm})
+
+
+def process_image(path, job):
+    """Detect and identify one image; failures become an ImageResult with `error`."""
+    name = Path(path).stem
+    start = time.perf_counter()
+    try:
+        green = read_green(path)
+        result = _measure(name, green, job)
+    except PipelineError as exc:
+        result = ImageResult(name, error=str(exc))
+    except (OSError, ValueError, MemoryError) as exc:
+        result = ImageResult(name, error=f"{type(exc).__name__}: {exc}")
+    result.summary.setdefault("status", "failed" if result.error else "ok")
+    result.summary["seconds"] = round(time.perf_counter() - start, 3)
+    result.summary.setdefault("message", result.error)
+    return result
+
+
+def _measure(name, green, job):
+    cfg = job.cfg
+    cam = cfg.camera
+    if green.shape != (cam.height_px, cam.width_px):
+        raise InputError(f"image {name} is {green.shape[1]} x {green.shape[0]} px but "
+                         f"camera.width_px x height_px is {cam.width_px} x {cam.height_px}")
+    det = detect(green, cfg.targets)
+    result = ImageResult(name)
+    message = ""
+    if job.approximate is not None:
+        from pipeline.match.guided import guide
+
+        ids_in, uv_in = job.approximate.get(name, ((), np.zeros((0, 2))))
+        guided = guide(det, ids_in, uv_in, signal(green.data, cfg.targets.polarity),
+                       green.valid, cfg.targets)
+        pairs = guided.found
+        message = "; ".join(f"{pid} {why}" for pid, why in guided.missing[:20])
+        ids = [None] * len(det.accepted)
+        status = ["not listed"] * len(det.accepted)
+        index = {id(d): k for k, d in enumerate(det.accepted)}
+        for pid, d in pairs:
+            if id(d) in index:
+                ids[index[id(d)]], status[index[id(d)]] = pid, "guided"
+        ok = True
+    else:
+        from pipeline.match.identify import identify
+
+        ident = identify(det.uv_px, det.marker_ids, job.reference, nominal_camera(cam),
+                         cfg.targets, rng=np.random.default_rng(0))
+        ids, status, ok, message = ident.ids, ident.status, ident.ok, ident.message
+        pairs = [(pid, d) for pid, d in zip(ids, det.accepted) if pid is not None]
+    for pid, d in pairs:
+        kind = "coded" if d.marker_id is not None and str(d.marker_id) == pid else "uncoded"
+        result.rows.append([name, pid, *d.uv_px, *d.std_px, kind, d.diameter_px, d.axis_ratio,
+                            d.contrast, d.fit_rms, d.blur_px])
+    counts = det.summary()
+    result.summary = {
+        "status": "ok" if ok else "not identified", "found": counts["found"],
+        "coded": sum(r[6] == "coded" for r in result.rows),
+        "uncoded": sum(r[6] == "uncoded" for r in result.rows),
+        "unmatched": counts["found"] - len(result.rows), "rejected": counts["rejected"],
+        "markers_rejected": counts["markers_rejected"], "message": message}
+    if job.overlay_dir:
+        overlay.write(Path(job.overlay_dir) / f"{name}.jpg",
+                      overlay.draw(green.data, det, ids, status))
+    return result
+
+
+def _read_approximate(path):
+    obs = io.read_observations(path)
+    out = {}
+    for name in obs.image_names():
+        pick = np.array([im == name for im in obs.images])
+        out[name] = (tuple(i for i, p in zip(obs.ids, pick) if p), obs.uv_px[pick])
+    return out
+
+
+def _progress(done, total, name, stream=sys.stderr):
+    width = 30
+    filled = int(width * done / max(total, 1))
+    stream.write(f"\rdetect [{'#' * filled}{'.' * (width - filled)}] {done}/{total} {name[:30]:30}")
+    if done == total:
+        stream.write("\n")
+    stream.flush()
+
+
+def _init_worker():
+    import cv2
+
+    cv2.setNumThreads(1)
+
+
+def detect_to_folder(cfg, folder, progress=True):
+    """Run detection over all images of cfg.input.images into `folder`; returns the
+    ImageResults. Per-image failures are recorded in detections.csv, not raised."""
+    folder = Path(folder)
+    images = list_images(cfg.input.images)
+    approximate = _read_approximate(cfg.input.approximate) if cfg.input.approximate else None
+    reference = None
+    if approximate is None:
+        if not cfg.input.reference:
+            raise InputError("config input.reference is not set: identification needs the "
+                             "reference.csv (or give input.approximate positions)")
+        reference = io.read_reference(cfg.input.reference)
+    overlays = folder / "overlays"
+    overlays.mkdir(parents=True, exist_ok=True)
+    job = Job(cfg, reference, approximate, str(overlays))
+    jobs = cfg.jobs or os.cpu_count() or 1
+    results = []
+    if jobs == 1 or len(images) == 1:
+        for k, path in enumerate(images):
+            results.append(process_image(path, job))
+            if progress:
+                _progress(k + 1, len(images), path.stem)
+    else:
+        with ProcessPoolExecutor(min(jobs, len(images)), initializer=_init_worker) as pool:
+            for k, res in enumerate(pool.map(process_image, images, [job] * len(images))):
+                results.append(res)
+                if progress:
+                    _progress(k + 1, len(images), res.name)
+    rows = [r for res in results for r in res.rows]
+    io.write_csv(folder / "observations.csv",
+                 ["image", "id", "u", "v", "su", "sv", *QUALITY_COLUMNS], rows)
+    io.write_csv(folder / "detections.csv", SUMMARY_COLUMNS,
+                 ([res.name, *[res.summary.get(c, "") for c in SUMMARY_COLUMNS[1:]]]
+                  for res in results))
+    return results
+
+
+def main(args):
+    cfg = config.load(args.config)
+    out = Path(args.out) if args.out else Path(cfg.output.dir)
+    results = detect_to_folder(cfg, out)
+    for res in results:
+        s = res.summary
+        if res.error:
+            print(f"{res.name}: FAILED: {res.error}", file=sys.stderr)
+        else:
+            print(f"{res.name}: found {s['found']}, coded {s['coded']}, uncoded {s['uncoded']}, "
+                  f"unmatched {s['unmatched']}, rejected {s['rejected']}"
+                  + (f" ({s['message']})" if s.get("message") else ""))
+    n_obs = sum(len(r.rows) for r in results)
+    print(f"observations: {n_obs} in {out / 'observations.csv'}")
+    if not n_obs:
+        raise InputError("no target was identified in any image; see detections.csv and the "
+                         "overlays")
+    return 0

@@ -1,0 +1,14 @@
+"""`fisheye synth CONFIG --out DIR`: render a synthetic calibration block with its truth."""
+
+import sys
+
+from pipeline.synth.block import write_block
+from pipeline.synth.config import load_synth_config
+
+
+def main(args):
+    cfg = load_synth_config(args.config)
+    out = args.out or cfg.output.dir
+    folder = write_block(cfg, out, log=lambda line: print(line, file=sys.stderr, flush=True))
+    print(folder)
+    return 0

@@ -1,0 +1,174 @@
+"""Normal equations reduced by the Schur complement on the object points.
+
+Whitened observation equations (rows divided by their sigma) J dx = l, split into the reduced
+unknowns r (exterior + camera, one local block of 6 + k columns per image) and the points p
+(3 columns each). N_pp is block diagonal with 3 x 3 blocks, so the points are eliminated:
+
+    S = N_rr - N_rp N_pp^-1 N_pr,   S dx_r = b_r - N_rp N_pp^-1 b_p,
+    dx_p = N_pp^-1 (b_p - N_pr dx_r).
+
+N_rp N_pp^-1 N_pr is summed per pair of images over their common points with one matrix
+product each, so the cost is linear in the number of points (and quadratic in the images).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from pipeline.adjust import geometry
+
+
+@dataclass(frozen=True)
+class Linearisation:
+    residual_px: np.ndarray  # (N, 2) observed - computed
+    valid: np.ndarray        # (N,) the model images the point from the current pose
+    jr: np.ndarray           # (N, 2, 6 + k) whitened Jacobian of the reduced unknowns
+    jp: np.ndarray           # (N, 2, 3) whitened Jacobian of the point (0 for fixed points)
+    lw: np.ndarray           # (N, 2) whitened residuals
+    prior_w: np.ndarray      # (P, 3) 1 / sigma of weighted control points, else 0
+    prior_lw: np.ndarray     # (P, 3) whitened reference - current of weighted points
+
+    @property
+    def cost(self):
+        """vTPv: weighted squared residuals of image and control-point observations."""
+        if not self.valid.all():
+            return np.inf
+        return float((self.lw**2).sum() + (self.prior_lw**2).sum())
+
+
+def linearise(layout, state):
+    a, p = layout.obs_image, layout.obs_point
+    uv, valid, d_params, d_ext, d_point = geometry.linearise(
+        layout.model, layout.sensor, state.points[p], state.rotation[a], state.centre[a],
+        state.params[a])
+    w = 1.0 / layout.sigma_px
+    residual = layout.uv_px - uv
+    jr = np.concatenate([d_ext, d_params[:, :, layout.est_index]], axis=2) * w[:, :, None]
+    jp = d_point * (w * layout.point_free[p][:, None])[:, :, None]
+    prior_w = np.where(layout.weighted[:, None], 1.0 / layout.point_sigma_m, 0.0)
+    prior_w = np.nan_to_num(prior_w)
+    prior_lw = np.nan_to_num((layout.point_reference - state.points) * prior_w)
+    return Linearisation(residual, valid, jr, jp, residual * w, prior_w, prior_lw)
+
+
+def scatter_points(values, layout):
+    out = np.zeros((layout.n_points,) + values.shape[1:])
+    np.add.at(out, layout.obs_point, values)
+    return out
+
+
+def scatter_reduced(values, layout):
+    """Sum per-observation (N, 6 + k, ...) values into the reduced system (n_r, ...)."""
+    per_image = np.add.reduceat(values, layout.starts[:-1], axis=0)
+    out = np.zeros((layout.n_reduced,) + values.shape[2:])
+    np.add.at(out, layout.cols, per_image)
+    return out
+
+
+def gather_reduced(x, layout):
+    """(N, 6 + k, ...) entries of a reduced vector for each observation's image."""
+    return x[layout.cols[layout.obs_image]]
+
+
+class Normals:
+    """Normal equations at one linearisation; `reduce(damping)` gives the Schur system."""
+
+    def __init__(self, layout, lin):
+        self.layout, self.lin = layout, lin
+        cols = layout.cols
+        n_r, k = layout.n_reduced, cols.shape[1]
+        self.nrr = np.zeros((n_r, n_r))
+        for a in range(layout.n_images):
+            s, e = layout.starts[a], layout.starts[a + 1]
+            j = lin.jr[s:e].reshape(-1, k)
+            self.nrr[np.ix_(cols[a], cols[a])] += j.T @ j
+        self.br = scatter_reduced(np.einsum("nik,ni->nk", lin.jr, lin.lw), layout)
+        npp = scatter_points(np.einsum("nij,nik->njk", lin.jp, lin.jp), layout)
+        npp[:, [0, 1, 2], [0, 1, 2]] += lin.prior_w**2
+        npp[~layout.point_free] = np.eye(3)  # fixed points: placeholders, never used
+        self.npp = npp
+        self.bp = scatter_points(np.einsum("nij,ni->nj", lin.jp, lin.lw), layout)
+        self.bp += lin.prior_w * lin.prior_lw
+        self.w = np.einsum("nik,nij->nkj", lin.jr, lin.jp)  # N_rp per observation (N, k, 3)
+
+    def diagonal(self):
+        """Diagonals of N_rr and N_pp (P, 3): the step scale of the convergence test."""
+        return np.diag(self.nrr), np.einsum("pii->pi", self.npp)
+
+    def reduce(self, damping=0.0):
+        """The Schur system with Marquardt damping N + damping * diag(N)."""
+        layout = self.layout
+        npp = self.npp.copy()
+        npp[:, [0, 1, 2], [0, 1, 2]] *= 1.0 + damping
+        ninv = np.linalg.inv(npp)
+        v = self.w @ ninv[layout.obs_point]
+        s = self.nrr + damping * np.diag(np.diag(self.nrr))
+        cols = layout.cols
+        for a, b, ia, ib in layout.pairs:
+            block = (np.swapaxes(v[ia], 0, 1).reshape(v.shape[1], -1)
+                     @ np.swapaxes(self.w[ib], 0, 1).reshape(v.shape[1], -1).T)
+            s[np.ix_(cols[a], cols[b])] -= block
+            if a != b:
+                s[np.ix_(cols[b], cols[a])] -= block.T
+        return Reduced(self, 0.5 * (s + s.T), ninv, v)
+
+
+@dataclass
+class Reduced:
+    normals: Normals
+    s: np.ndarray      # (n_r, n_r) Schur complement
+    ninv: np.ndarray   # (P, 3, 3) inverse (damped) point blocks
+    v: np.ndarray      # (N, 6 + k, 3) N_rp N_pp^-1 per observation
+
+    def reduce_rhs(self, b_r, b_p):
+        """b_r - N_rp N_pp^-1 b_p for (n_r, ...) and (P, 3, ...) right-hand sides."""
+        layout = self.normals.layout
+        vb = np.einsum("nkj,nj...->nk...", self.v, b_p[layout.obs_point])
+        return b_r - scatter_reduced(vb, layout)
+
+    def back_substitute(self, x_r, b_p):
+        """N_pp^-1 (b_p - N_pr x_r)."""
+        layout = self.normals.layout
+        wx = np.einsum("nkj,nk...->nj...", self.normals.w, gather_reduced(x_r, layout))
+        rhs = b_p - scatter_points(wx, layout)
+        return np.einsum("pij,pj...->pi...", self.ninv, rhs)
+
+    def factor(self, null_space=None):
+        """Factorise S, equilibrated; with `null_space` (n_r, d) the datum defect is filled
+        by adding its orthonormalised span, which gives a generalised inverse of S."""
+        return Factor(self.s, null_space)
+
+    def solve(self, factor):
+        """Step (dx_r, dx_p) for the normal equations' own right-hand side."""
+        x_r = factor.solve(self.reduce_rhs(self.normals.br, self.normals.bp))
+        return x_r, self.back_substitute(x_r, self.normals.bp)
+
+
+class Factor:
+    """Cholesky factor of D S D (+ the null-space span), D = diag(S)^-1/2."""
+
+    def __init__(self, s, null_space=None):
+        diag = np.diag(s).copy()
+        diag[diag <= 0] = 1.0
+        self.d = 1.0 / np.sqrt(diag)
+        scaled = s * self.d[:, None] * self.d[None, :]
+        if null_space is not None:
+            q, _ = np.linalg.qr(null_space / self.d[:, None])
+            scaled = scaled + q @ q.T
+        self.scaled = scaled
+        self.cho = scipy.linalg.cho_factor(scaled, lower=True, check_finite=False)
+        if not np.isfinite(self.cho[0]).all():
+            raise np.linalg.LinAlgError("factor is not finite")
+
+    def solve(self, rhs):
+        d = self.d.reshape((-1,) + (1,) * (np.ndim(rhs) - 1))
+        return d * scipy.linalg.cho_solve(self.cho, d * rhs, check_finite=False)
+
+    def inverse(self):
+        return self.solve(np.eye(len(self.d)))
+
+    def smallest_direction(self):
+        """Smallest eigenvalue of the equilibrated matrix and its eigenvector (unit-free)."""
+        values, vectors = np.linalg.eigh(self.scaled)
+        return values[0], vectors[:, 0]

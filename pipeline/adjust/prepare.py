@@ -1,0 +1,261 @@
+"""From observations.csv and reference.csv to a checked Layout and start values.
+
+Bad input is an InputError naming the image and id; what can be left out without changing the
+meaning of the adjustment is left out with a warning that names it (unknown ids in a
+resection, images that cannot be oriented in a bundle, points the model cannot image from
+the start orientation, e.g. behind a perspective camera, points with a single ray).
+"""
+
+import logging
+import math
+
+import numpy as np
+
+from pipeline.adjust.initial import forward_intersection, robust_resection
+from pipeline.adjust.problem import PER_IMAGE_IO, State, build_layout
+from pipeline.camera import Camera, incidence_angle, parameter_vector, rotation_matrix
+from pipeline.errors import InputError
+
+log = logging.getLogger(__name__)
+START_THRESHOLD = 0.05  # RANSAC gate of the start resections, of the sensor diagonal
+
+
+def _names(items, limit=5):
+    items = list(items)
+    more = f" and {len(items) - limit} more" if len(items) > limit else ""
+    return ", ".join(map(str, items[:limit])) + more
+
+
+class Warnings(list):
+    def add(self, message):
+        log.warning(message)
+        self.append(message)
+
+
+def _check_observations(obs, settings):
+    if len(obs) == 0:
+        raise InputError("no observations; check input.observations")
+    bad = ~np.isfinite(obs.uv_px).all(1)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise InputError(f"image {obs.images[i]}: point {obs.ids[i]} has non-finite u, v")
+    pairs = list(zip(obs.images, obs.ids))
+    if len(set(pairs)) != len(pairs):
+        seen, dup = set(), None
+        for pair in pairs:
+            if pair in seen:
+                dup = pair
+                break
+            seen.add(pair)
+        raise InputError(f"image {dup[0]}: point {dup[1]} is observed twice; keep one")
+    sigma = np.where(np.isfinite(obs.sigma_px), obs.sigma_px, settings.sigma_px)
+    if (sigma <= 0).any():
+        i = int(np.flatnonzero((sigma <= 0).any(1))[0])
+        raise InputError(f"image {obs.images[i]}: point {obs.ids[i]} has su, sv <= 0")
+    return sigma
+
+
+def min_points(settings):
+    """Image points an image needs: 2 equations each for 6 + its own camera unknowns, with
+    redundancy, and at least 4 for an unambiguous resection."""
+    if settings.interior == "per_image" or settings.mode == "resection":
+        own = len(settings.parameters)
+    elif settings.interior == "per_image_io":
+        own = sum(n in PER_IMAGE_IO for n in settings.parameters)
+    else:
+        own = 0
+    return max(4, math.floor((6 + own) / 2) + 1)
+
+
+def _images(obs, settings):
+    names = obs.image_names()
+    if settings.mode == "resection" and len(names) != 1:
+        raise InputError(f"mode resection needs the observations of one image, found "
+                         f"{len(names)} ({_names(names)}); filter observations.csv to one "
+                         "image or use mode bundle")
+    if settings.mode == "bundle" and len(names) < 2:
+        raise InputError(f"mode bundle needs at least 2 images, found {_names(names)}; "
+                         "use mode resection for one image")
+    return names
+
+
+def nominal_camera(camera_cfg):
+    """c from the config, principal point at the sensor centre, no distortion."""
+    return Camera(camera_cfg.model, camera_cfg.width_px, camera_cfg.height_px,
+                  camera_cfg.pixel_size_mm, parameter_vector(c=camera_cfg.c_mm))
+
+
+def _start_exteriors(obs, ref_index, reference, names, camera, initial, rng, warnings, mode):
+    gate = START_THRESHOLD * math.hypot(camera.width_px, camera.height_px)
+    images = np.array(obs.images, dtype=object)
+    exteriors = {}
+    for name in names:
+        if initial is not None and name in initial:
+            exteriors[name] = np.asarray(initial[name], float)
+            continue
+        rows = [i for i in np.flatnonzero(images == name) if obs.ids[i] in ref_index]
+        xyz = reference.xyz_m[[ref_index[obs.ids[i]] for i in rows]]
+        est = robust_resection(obs.uv_px[rows], xyz, camera, rng=rng, threshold_px=gate)
+        if not est.ok:
+            if mode == "resection":
+                raise InputError(f"image {name}: no start orientation: {est.message}")
+            warnings.add(f"image {name}: left out, no start orientation ({est.message})")
+            continue
+        exteriors[name] = est.exterior
+    return exteriors
+
+
+def prepare(observations, reference, camera_cfg, settings, initial=None, rng=None):
+    """(Layout, start State, warnings) for adjust(); see the module docstring."""
+    rng = np.random.default_rng(0) if rng is None else rng
+    warnings = Warnings()
+    sigma = _check_observations(observations, settings)
+    names = _images(observations, settings)
+    ref_index = reference.index()
+    roles = dict(zip(reference.ids, reference.roles))
+    obs = observations
+    keep = np.ones(len(obs), bool)
+    unknown = sorted({i for i in obs.ids if i not in ref_index})
+    if unknown and settings.mode == "resection":
+        warnings.add(f"ids not in reference.csv left out: {_names(unknown)}")
+        keep &= np.array([i in ref_index for i in obs.ids])
+    if settings.mode == "resection":
+        checks = np.array([roles.get(i) == "check" for i in obs.ids])
+        if checks.any():
+            warnings.add(f"resection: {int(checks.sum())} check-point observations not used")
+        keep &= ~checks
+    camera = nominal_camera(camera_cfg)
+    start = None if initial is None else dict(initial.get("exteriors", {}))
+    exteriors = _start_exteriors(obs.subset(keep), ref_index, reference, names, camera, start,
+                                 rng, warnings, settings.mode)
+    keep &= np.array([img in exteriors for img in obs.images])
+    names = [n for n in names if n in exteriors]
+    img_index = {n: a for a, n in enumerate(names)}
+    point_ids = list(dict.fromkeys(i for i, k in zip(obs.ids, keep) if k))
+    pt_index = {p: i for i, p in enumerate(point_ids)}
+    obs_image = np.array([img_index.get(n, -1) for n in obs.images])
+    obs_point = np.array([pt_index.get(p, -1) for p in obs.ids])
+    rot = rotation_matrix(np.array([exteriors[n][3:] for n in names]).reshape(-1, 3))
+    centre = np.array([exteriors[n][:3] for n in names]).reshape(-1, 3)
+    xyz = np.full((len(point_ids), 3), np.nan)
+    psig = np.full((len(point_ids), 3), np.nan)
+    for p, pid in enumerate(point_ids):
+        if pid in ref_index:
+            xyz[p] = reference.xyz_m[ref_index[pid]]
+            psig[p] = reference.sigma_m[ref_index[pid]]
+    keep = _drop_unimageable(obs, keep, obs_image, obs_point, xyz, rot, centre, camera, names,
+                             point_ids, warnings)
+    points = _tie_points(obs, keep, obs_image, obs_point, xyz, rot, centre, camera, point_ids,
+                         warnings)
+    keep &= np.isfinite(points[np.maximum(obs_point, 0)]).all(1)
+    keep = _enough_rays(keep, obs_image, obs_point, settings, names, point_ids, ref_index,
+                        reference, warnings)
+    rows = np.flatnonzero(keep)
+    used_img, obs_img = np.unique(obs_image[rows], return_inverse=True)
+    used_pt, obs_pt = np.unique(obs_point[rows], return_inverse=True)
+    names = [names[a] for a in used_img]
+    point_ids = [point_ids[p] for p in used_pt]
+    layout = build_layout(
+        camera_cfg.model, (camera_cfg.width_px, camera_cfg.height_px, camera_cfg.pixel_size_mm),
+        settings, names, point_ids, [roles.get(p, "tie") for p in point_ids], obs_img,
+        obs_pt, rows, obs.uv_px[rows], sigma[rows], xyz[used_pt], psig[used_pt])
+    start_params = (initial or {}).get("params", {})
+    params = np.array([start_params.get(n, camera.params) for n in names], float)
+    state = State(rot[used_img], centre[used_img], params, points[used_pt])
+    _check_solvable(layout, settings)
+    return layout, state, warnings
+
+
+def _drop_unimageable(obs, keep, obs_image, obs_point, xyz, rot, centre, camera, names,
+                      point_ids, warnings):
+    """Leave out points the model cannot image from the start pose (perspective: behind it)."""
+    rows = np.flatnonzero(keep & np.isfinite(xyz[np.maximum(obs_point, 0)]).all(1))
+    a, p = obs_image[rows], obs_point[rows]
+    p_cam = np.einsum("nji,nj->ni", rot[a], xyz[p] - centre[a])
+    _, valid = camera.project_mm(p_cam)
+    bad = rows[~valid]
+    if len(bad):
+        limit = np.degrees(incidence_angle(p_cam[~valid])).min()
+        listed = _names(f"{names[obs_image[i]]}/{point_ids[obs_point[i]]}" for i in bad)
+        warnings.add(f"{len(bad)} observations outside the {camera.model} model's field "
+                     f"(incidence >= {limit:.0f} deg) left out: {listed}")
+        keep = keep.copy()
+        keep[bad] = False
+    return keep
+
+
+def _tie_points(obs, keep, obs_image, obs_point, xyz, rot, centre, camera, point_ids,
+                warnings):
+    """Start values of points without reference coordinates by forward intersection."""
+    points = xyz.copy()
+    missing = ~np.isfinite(xyz).all(1)
+    rows = np.flatnonzero(keep & missing[np.maximum(obs_point, 0)])
+    if not len(rows):
+        return points
+    rays, ok = camera.unproject_px(obs.uv_px[rows])
+    rows, rays = rows[ok], rays[ok]
+    a = obs_image[rows]
+    rays_obj = np.einsum("nij,nj->ni", rot[a], rays)
+    est, good = forward_intersection(rays_obj, centre[a], obs_point[rows], len(point_ids))
+    fill = missing & good
+    points[fill] = est[fill]
+    lost = [point_ids[p] for p in np.flatnonzero(missing & ~good)]
+    if lost:
+        warnings.add(f"tie points without reference coordinates that could not be "
+                     f"intersected, left out: {_names(lost)}")
+    found = int(fill.sum())
+    if found:
+        log.info("%d tie points intersected", found)
+    return points
+
+
+def _enough_rays(keep, obs_image, obs_point, settings, names, point_ids, ref_index, reference,
+                 warnings):
+    """Leave out points with one ray (bundle) and images with too few points, until stable."""
+    need = min_points(settings)
+    keep = keep.copy()
+    fixed_ok = np.zeros(len(point_ids), bool)  # control points also work with one ray
+    if settings.mode == "bundle" and settings.datum == "control":
+        for p, pid in enumerate(point_ids):
+            fixed_ok[p] = pid in ref_index and reference.roles[ref_index[pid]] == "control"
+    while True:
+        rays = np.bincount(obs_point[keep], minlength=len(point_ids))
+        single = (rays == 1) & ~fixed_ok & (settings.mode == "bundle")
+        per_image = np.bincount(obs_image[keep], minlength=len(names))
+        few = (per_image > 0) & (per_image < need)
+        if not single.any() and not few.any():
+            return keep
+        if few.any():
+            listed = _names(names[a] for a in np.flatnonzero(few))
+            if settings.mode == "resection":
+                raise InputError(f"image {listed}: {int(per_image[few][0])} points, fewer than "
+                                 f"the {need} the unknowns need")
+            warnings.add(f"images with fewer than {need} points left out: {listed}")
+            keep &= ~few[obs_image]
+        if single.any():
+            warnings.add(f"points with a single ray left out: "
+                         f"{_names(point_ids[p] for p in np.flatnonzero(single))}")
+            keep &= ~single[obs_point]
+
+
+def _check_solvable(layout, settings):
+    if layout.n_images == 0 or (settings.mode == "bundle" and layout.n_images < 2):
+        raise InputError("fewer than 2 images could be oriented; see the warnings")
+    ref = layout.point_reference
+    if settings.mode == "bundle" and settings.datum == "control":
+        control = np.array([r == "control" for r in layout.roles]) & np.isfinite(ref).all(1)
+        what, mask = "control points", control
+    elif settings.mode == "bundle":
+        what, mask = "points with reference coordinates (the free-network datum)", \
+            layout.in_datum
+    else:
+        what, mask = "reference points", np.isfinite(ref).all(1)
+    spread = np.linalg.svd(ref[mask] - ref[mask].mean(0), compute_uv=False) \
+        if mask.sum() >= 3 else np.zeros(3)
+    if mask.sum() < 3 or spread[1] <= 1e-6 * max(spread[0], 1e-300):
+        raise InputError(f"the observed {what} are fewer than 3 or collinear; "
+                         "add points or use another datum")
+    redundancy = layout.n_equations() - layout.n_unknowns() + layout.datum_defect
+    if redundancy < 1:
+        raise InputError(f"{layout.n_equations()} observations for {layout.n_unknowns()} "
+                         "unknowns: no redundancy; estimate fewer parameters or add points")

@@ -1,0 +1,183 @@
+"""Parameter layout of one adjustment: which unknowns exist and where they sit.
+
+Unknowns are ordered [exterior 6 per image | camera parameters | object points 3 each]. The
+first two groups form the small "reduced" system that stays after the object points are
+eliminated (normal.py). Every image has the same local column set: its 6 exterior unknowns and
+the k estimated camera parameters; `cols[a]` maps them to the reduced system, so common,
+per-image and Maas-style (per_image_io) interior orientation differ only in `cam_index`.
+"""
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from pipeline.adjust.geometry import rotation_from_vector
+from pipeline.camera import PARAM_INDEX, PARAM_NAMES
+
+PER_IMAGE_IO = ("c", "x0", "y0")
+
+
+@dataclass(frozen=True)
+class Layout:
+    model: str
+    sensor: tuple              # (width_px, height_px, pixel_size_mm)
+    mode: str                  # resection | bundle
+    datum: str                 # free | control
+    interior: str              # common | per_image | per_image_io
+    images: tuple              # names, index a
+    point_ids: tuple           # names, index p
+    roles: tuple               # per point: control | check | tie
+    obs_image: np.ndarray      # (N,) image index, observations sorted by image
+    obs_point: np.ndarray      # (N,) point index
+    obs_source: np.ndarray     # (N,) row of the observation in the caller's Observations
+    uv_px: np.ndarray          # (N, 2)
+    sigma_px: np.ndarray       # (N, 2)
+    point_free: np.ndarray     # (P,) the point's coordinates are unknowns
+    point_sigma_m: np.ndarray  # (P, 3) prior sigma of weighted control points, NaN = none
+    point_reference: np.ndarray  # (P, 3) reference coordinates (start values), NaN = none
+    in_datum: np.ndarray       # (P,) carries the inner constraints (free network)
+    estimated: tuple           # estimated camera parameter names, PARAM_NAMES order
+    cam_index: np.ndarray      # (n_images, k) camera unknown of each estimated parameter
+    cam_labels: tuple          # (name, image or None) of each camera unknown
+    starts: np.ndarray         # (n_images + 1,) first observation of each image
+    pairs: tuple               # (a, b, obs of a, obs of b) for images a <= b sharing points
+
+    @property
+    def n_images(self):
+        return len(self.images)
+
+    @property
+    def n_points(self):
+        return len(self.point_ids)
+
+    @property
+    def n_cam(self):
+        return len(self.cam_labels)
+
+    @property
+    def n_reduced(self):
+        return 6 * self.n_images + self.n_cam
+
+    @property
+    def est_index(self):
+        return np.array([PARAM_INDEX[n] for n in self.estimated], dtype=int)
+
+    @property
+    def cols(self):
+        """(n_images, 6 + k) reduced-system column of each image's local unknowns."""
+        ext = 6 * np.arange(self.n_images)[:, None] + np.arange(6)
+        return np.concatenate([ext, 6 * self.n_images + self.cam_index], axis=1)
+
+    @property
+    def weighted(self):
+        return np.isfinite(self.point_sigma_m).all(1)
+
+    @property
+    def datum_defect(self):
+        return 7 if self.datum == "free" and self.mode == "bundle" else 0
+
+    def n_unknowns(self):
+        return self.n_reduced + 3 * int(self.point_free.sum())
+
+    def n_equations(self):
+        return 2 * len(self.obs_image) + 3 * int(self.weighted.sum())
+
+
+def camera_unknowns(interior, estimated, images):
+    """cam_index (n_images, k) and labels for an interior orientation mode."""
+    n, k = len(images), len(estimated)
+    if interior == "common":
+        per_image = np.zeros(k, bool)
+    elif interior == "per_image":
+        per_image = np.ones(k, bool)
+    else:
+        per_image = np.array([name in PER_IMAGE_IO for name in estimated], bool)
+    index = np.zeros((n, k), dtype=int)
+    labels = [(name, None) for name, own in zip(estimated, per_image) if not own]
+    index[:, ~per_image] = np.arange(len(labels))
+    for a, image in enumerate(images):
+        own = [(name, image) for name, o in zip(estimated, per_image) if o]
+        index[a, per_image] = len(labels) + np.arange(len(own))
+        labels.extend(own)
+    return index, tuple(labels)
+
+
+def image_pairs(obs_image, obs_point, point_free, n_images, n_points):
+    """Pairs of images with common free points and the observations involved (a <= b)."""
+    table = np.full((n_images, n_points), -1, dtype=np.int64)
+    free = point_free[obs_point]
+    table[obs_image[free], obs_point[free]] = np.flatnonzero(free)
+    pairs = []
+    for a in range(n_images):
+        seen = table[a] >= 0
+        sub = table[a:, seen]
+        for offset in range(n_images - a):
+            common = sub[offset] >= 0
+            if common.any():
+                pairs.append((a, a + offset, table[a, seen][common], sub[offset][common]))
+    return tuple(pairs)
+
+
+def build_layout(model, sensor, settings, images, point_ids, roles, obs_image, obs_point,
+                 obs_source, uv_px, sigma_px, point_reference, point_sigma_m):
+    """Layout from cleaned observations (every index valid); observations are sorted here."""
+    order = np.lexsort((obs_point, obs_image))
+    obs_image, obs_point = obs_image[order], obs_point[order]
+    n_img, n_pts = len(images), len(point_ids)
+    roles = tuple(roles)
+    has_ref = np.isfinite(point_reference).all(1)
+    if settings.mode == "resection":
+        control = has_ref  # every reference point (check points were left out before)
+    elif settings.datum == "control":
+        control = np.array([r == "control" for r in roles]) & has_ref
+    else:
+        control = np.zeros(n_pts, bool)  # free network: reference coordinates start values only
+    weighted = control & np.isfinite(point_sigma_m).all(1)
+    point_free = ~control | weighted
+    sigma = np.where(weighted[:, None], point_sigma_m, np.nan)
+    in_datum = has_ref & (settings.mode == "bundle") & (settings.datum == "free")
+    estimated = tuple(n for n in PARAM_NAMES if n in settings.parameters)
+    cam_index, labels = camera_unknowns(settings.interior, estimated, images)
+    starts = np.searchsorted(obs_image, np.arange(n_img + 1))
+    return Layout(model, tuple(sensor), settings.mode, settings.datum, settings.interior,
+                  tuple(images), tuple(point_ids), roles, obs_image, obs_point,
+                  np.asarray(obs_source)[order], np.asarray(uv_px)[order],
+                  np.asarray(sigma_px)[order], point_free, sigma, point_reference, in_datum,
+                  estimated, cam_index, labels, starts,
+                  image_pairs(obs_image, obs_point, point_free, n_img, n_pts))
+
+
+def subset_layout(layout, keep):
+    """The layout without the observations where `keep` is False (after data snooping)."""
+    keep = np.asarray(keep, bool)
+    obs_image, obs_point = layout.obs_image[keep], layout.obs_point[keep]
+    return replace(layout, obs_image=obs_image, obs_point=obs_point,
+                   obs_source=layout.obs_source[keep], uv_px=layout.uv_px[keep],
+                   sigma_px=layout.sigma_px[keep],
+                   starts=np.searchsorted(obs_image, np.arange(layout.n_images + 1)),
+                   pairs=image_pairs(obs_image, obs_point, layout.point_free,
+                                     layout.n_images, layout.n_points))
+
+
+@dataclass(frozen=True)
+class State:
+    """Current estimate: rotations (n, 3, 3), centres (n, 3) m, params (n, 10), points (P, 3) m."""
+
+    rotation: np.ndarray
+    centre: np.ndarray
+    params: np.ndarray
+    points: np.ndarray
+
+    def updated(self, layout, step_reduced, step_points):
+        n = layout.n_images
+        ext = step_reduced[:6 * n].reshape(n, 6)
+        params = self.params.copy()
+        params[:, layout.est_index] += step_reduced[6 * n:][layout.cam_index]
+        points = self.points + np.where(layout.point_free[:, None], step_points, 0.0)
+        return State(self.rotation @ rotation_from_vector(ext[:, 3:]), self.centre + ext[:, :3],
+                     params, points)
+
+    def transformed(self, scale, rotation, translation):
+        """The same block after X -> s R X + t: projections are unchanged."""
+        return State(rotation @ self.rotation, scale * self.centre @ rotation.T + translation,
+                     self.params, scale * self.points @ rotation.T + translation)

@@ -1,0 +1,212 @@
+"""AdjustmentResult: the adjusted block, its precision, and the results.json dict (SPEC 4).
+
+Standard deviations are a posteriori: sigma_x = s0 sqrt(q_xx) with s0^2 = vTPv / r, the
+weights being 1 / sigma^2 of each observation in px (image points) or m (control points).
+sigma0_px = s0 * adjustment.sigma_px: the measurement precision in px the residuals show.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline.adjust.geometry import rotation_from_vector
+from pipeline.adjust.statistics import check_point_differences, correlations, reduced_labels
+from pipeline.camera import PARAM_INDEX, PARAM_NAMES, angles_from_matrix, rad_to_gon
+
+EXTERIOR_NAMES = ("X0", "Y0", "Z0", "omega", "phi", "kappa")
+
+
+def _angle_jacobian(rotation, eps=1e-6):
+    """d(omega, phi, kappa) / d(local rotation) (n, 3, 3) by central differences."""
+    cols = []
+    for k in range(3):
+        e = np.zeros(3)
+        e[k] = eps
+        plus = angles_from_matrix(rotation @ rotation_from_vector(e))
+        minus = angles_from_matrix(rotation @ rotation_from_vector(-e))
+        cols.append(np.angle(np.exp(1j * (plus - minus))) / (2 * eps))
+    return np.stack(cols, axis=-1)
+
+
+def _entry(value, std):
+    std = float(std)
+    return {"value": float(value), "std": std if np.isfinite(std) else 0.0}
+
+
+@dataclass(frozen=True)
+class AdjustmentResult:
+    layout: object
+    state: object
+    cov: object
+    lin: object
+    settings: object
+    camera_cfg: object
+    reference: object
+    iterations: int
+    n_input: int
+    outliers: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
+    converged: bool = True
+
+    @property
+    def sigma0_px(self):
+        return self.cov.s0 * self.settings.sigma_px
+
+    @property
+    def images(self):
+        return self.layout.images
+
+    def _image(self, image):
+        try:
+            return self.layout.images.index(image)
+        except ValueError:
+            raise KeyError(f"image {image!r} is not in the adjustment") from None
+
+    def camera_params(self, image):
+        """(10,) camera parameters of `image` in SPEC units."""
+        return self.state.params[self._image(image)].copy()
+
+    def exterior(self, image):
+        """(6,) X0, Y0, Z0 [m], omega, phi, kappa [rad]."""
+        a = self._image(image)
+        return np.concatenate([self.state.centre[a], angles_from_matrix(self.state.rotation[a])])
+
+    @property
+    def point_ids(self):
+        return self.layout.point_ids
+
+    @property
+    def points_m(self):
+        return self.state.points.copy()
+
+    @property
+    def _input_order(self):
+        return np.argsort(self.layout.obs_source, kind="stable")
+
+    @property
+    def used(self):
+        """(n_input,) mask of the caller's observations that the final adjustment used."""
+        mask = np.zeros(self.n_input, bool)
+        mask[self.layout.obs_source] = True
+        return mask
+
+    @property
+    def residuals_px(self):
+        """(n_used, 2) observed - computed u, v of the used observations, in input order."""
+        return self.lin.residual_px[self._input_order]
+
+    @property
+    def removed(self):
+        return [(o["image"], o["id"]) for o in self.outliers]
+
+    def _std(self):
+        return self.cov.s0 * np.sqrt(np.clip(np.diag(self.cov.m), 0.0, None))
+
+    def _interior(self):
+        layout, std = self.layout, self._std()
+        offset = 6 * layout.n_images
+        common, per_image = {}, {}
+        for name in PARAM_NAMES:
+            k = PARAM_INDEX[name]
+            cols = [offset + j for j, (n, _) in enumerate(layout.cam_labels) if n == name]
+            if not cols:
+                common[name] = _entry(self.state.params[0, k], 0.0)
+            elif len(cols) == 1 and layout.cam_labels[cols[0] - offset][1] is None:
+                common[name] = _entry(self.state.params[0, k], std[cols[0]])
+            else:  # per image: the mean over the images, with its propagated precision
+                sub = self.cov.m[np.ix_(cols, cols)]
+                mean_std = self.cov.s0 * np.sqrt(max(sub.sum(), 0.0)) / len(cols)
+                common[name] = _entry(self.state.params[:, k].mean(), mean_std)
+                for c in cols:
+                    image = layout.cam_labels[c - offset][1]
+                    a = layout.images.index(image)
+                    per_image.setdefault(image, {})[name] = _entry(self.state.params[a, k],
+                                                                   std[c])
+        return {"common": common, "per_image": per_image}
+
+    def _images_json(self):
+        layout, std = self.layout, self._std()
+        jac = _angle_jacobian(self.state.rotation)
+        out = {}
+        for a, image in enumerate(layout.images):
+            block = self.cov.m[6 * a + 3:6 * a + 6, 6 * a + 3:6 * a + 6]
+            angle_std = self.cov.s0 * np.sqrt(np.clip(np.diag(jac[a] @ block @ jac[a].T), 0, None))
+            ext = self.exterior(image)
+            values = list(ext[:3]) + list(rad_to_gon(ext[3:]))
+            stds = list(std[6 * a:6 * a + 3]) + list(rad_to_gon(angle_std))
+            out[image] = {n: _entry(v, s) for n, v, s in zip(EXTERIOR_NAMES, values, stds)}
+        return out
+
+    def _point_std(self):
+        return self.cov.s0 * np.sqrt(np.clip(np.einsum("pii->pi", self.cov.qpp), 0.0, None))
+
+    def _check_points(self):
+        layout = self.layout
+        ref = layout.point_reference
+        has_ref = np.isfinite(ref).all(1)
+        check = has_ref & np.array([r == "check" for r in layout.roles])
+        if layout.mode == "resection":
+            return None
+        free = layout.datum == "free"
+        if free:
+            fit = has_ref & ~check
+            if not check.any() or fit.sum() < 3:
+                check, fit = has_ref, has_ref
+        elif not check.any():
+            return None
+        diff = check_point_differences(self.state.points, np.where(has_ref[:, None], ref, 0.0),
+                                       fit if free else None, check, free)
+        if diff is None:
+            return None
+        diff_mm = diff * 1000.0
+        rms = np.sqrt((diff_mm**2).mean(0))
+        ids = [layout.point_ids[p] for p in np.flatnonzero(check)]
+        return {"n": len(ids), "rms_mm": dict(zip("XYZ", map(float, rms))),
+                "transform": "similarity" if free else "none",
+                "fitted_on": int(fit.sum()) if free else 0,
+                "points": {pid: dict(zip(("dX", "dY", "dZ"), map(float, d)))
+                           for pid, d in zip(ids, diff_mm)}}
+
+    def to_json(self):
+        """The results.json dict of SPEC section 4 plus the extras later stages use."""
+        layout, settings, cam = self.layout, self.settings, self.camera_cfg
+        point_std = self._point_std()
+        estimated = layout.point_free
+        prec = np.sqrt((point_std[estimated] ** 2).mean(0)) * 1000 if estimated.any() \
+            else np.zeros(3)
+        res = self.lin.residual_px
+        norm = np.hypot(res[:, 0], res[:, 1])
+        labels = reduced_labels(layout)
+        offset = 6 * layout.n_images
+        out = {
+            "model": cam.model, "mode": settings.mode, "interior_mode": settings.interior,
+            "converged": bool(self.converged), "iterations": int(self.iterations),
+            "sigma0_px": float(self.sigma0_px),
+            "n_observations": int(layout.n_equations()),
+            "n_unknowns": int(layout.n_unknowns()),
+            "redundancy": int(self.cov.redundancy),
+            "interior": self._interior(),
+            "images": self._images_json(),
+            "points": {
+                pid: {**{ax: _entry(self.state.points[p, i], point_std[p, i])
+                         for i, ax in enumerate("XYZ")}, "role": layout.roles[p]}
+                for p, pid in enumerate(layout.point_ids)},
+            "object_precision_rms_mm": dict(zip("XYZ", map(float, prec))),
+            "correlations": correlations(self.cov.m, labels[offset:], offset)
+            if layout.n_cam else [],
+            "outliers": list(self.outliers),
+            "camera": {"model": cam.model, "width_px": cam.width_px,
+                       "height_px": cam.height_px, "pixel_size_mm": cam.pixel_size_mm},
+            "parameters_estimated": list(layout.estimated),
+            "datum": "control" if settings.mode == "resection" else settings.datum,
+            "residuals": {"rms_px": float(np.sqrt((norm**2).mean())),
+                          "max_px": float(norm.max())},
+            "n_image_points": int(len(layout.obs_image)),
+            "sigma_px_apriori": float(settings.sigma_px),
+            "variance_factor": float(self.cov.variance_factor),
+            "warnings": list(self.warnings),
+        }
+        checks = self._check_points()
+        if checks is not None:
+            out["check_points"] = checks
+        return out

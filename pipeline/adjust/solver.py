@@ -1,0 +1,95 @@
+"""Levenberg-Marquardt on the reduced normal equations (Gauss-Markov model, weighted).
+
+A step is measured in units of the precision the observations give each unknown:
+|dx_i| sqrt(N_ii), the change of the weighted fit it causes (N_ii = sum of the squared
+whitened Jacobian column). The iteration has converged when the largest such change is
+below `tolerance`, or when a step lowers vTPv by less than tolerance^2 of its value.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.adjust.datum import null_space, to_start_values
+from pipeline.adjust.normal import Normals, linearise
+from pipeline.errors import ConvergenceError
+
+MAX_DAMPING = 1e12
+
+
+@dataclass(frozen=True)
+class SolveInfo:
+    iterations: int
+    converged: bool
+    reason: str
+    cost: float
+
+
+def _step_size(normals, layout, x_r, x_p):
+    d_r, d_p = normals.diagonal()
+    size = np.abs(x_r) * np.sqrt(d_r)
+    free = layout.point_free
+    point_size = np.abs(x_p[free]) * np.sqrt(d_p[free]) if free.any() else np.zeros(1)
+    return float(max(size.max(initial=0.0), point_size.max(initial=0.0)))
+
+
+def _trial(layout, state, normals, damping, free):
+    """(size, trial state, its linearisation) for one damping value; None if singular."""
+    reduced = normals.reduce(damping)
+    try:
+        factor = reduced.factor(null_space(layout, state)[0] if free else None)
+    except np.linalg.LinAlgError:
+        return None
+    x_r, x_p = reduced.solve(factor)
+    if not (np.isfinite(x_r).all() and np.isfinite(x_p).all()):
+        return None
+    trial = state.updated(layout, x_r, x_p)
+    if free:
+        trial = to_start_values(layout, trial)
+    return _step_size(normals, layout, x_r, x_p), trial, linearise(layout, trial)
+
+
+def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-6, damping=1e-3):
+    """Iterate to convergence; returns (state, linearisation, normals, SolveInfo).
+
+    Raises ConvergenceError with its reason when the iteration limit is reached or no
+    damping makes the cost decrease.
+    """
+    free = layout.datum_defect > 0
+    if free:
+        state = to_start_values(layout, state)
+    lin = linearise(layout, state)
+    if not lin.valid.all():
+        bad = np.flatnonzero(~lin.valid)[0]
+        raise ConvergenceError(
+            f"image {layout.images[layout.obs_image[bad]]}: point "
+            f"{layout.point_ids[layout.obs_point[bad]]} cannot be imaged from the start values")
+    cost, size = lin.cost, np.inf
+    for iteration in range(1, max_iterations + 1):
+        normals = Normals(layout, lin)
+        while True:
+            outcome = _trial(layout, state, normals, damping, free)
+            if outcome is not None:
+                size, trial, trial_lin = outcome
+                if trial_lin.cost <= cost:
+                    break
+                if size < tolerance:  # no better point within rounding: done
+                    return state, lin, normals, SolveInfo(iteration, True, "step", cost)
+            damping *= 10.0
+            if damping > MAX_DAMPING:
+                raise ConvergenceError(
+                    f"the adjustment stalled after {iteration} iterations (no damping lowers "
+                    "the residuals); check the start values, the camera model or the "
+                    "observations")
+        decrease = cost - trial_lin.cost
+        state, lin, cost = trial, trial_lin, trial_lin.cost
+        # A small decrease means convergence only for a nearly Gauss-Newton step; a heavily
+        # damped step is small because of the damping.
+        flat = damping <= 1.0 and decrease <= tolerance**2 * cost
+        damping = max(damping * 0.1, 1e-12)
+        if size < tolerance or flat:
+            reason = "step" if size < tolerance else "cost"
+            return state, lin, Normals(layout, lin), SolveInfo(iteration, True, reason, cost)
+    raise ConvergenceError(
+        f"no convergence within adjustment.max_iterations = {max_iterations} (last step "
+        f"{size:.3g} x the precision); raise the limit or check start values and model")

@@ -1,0 +1,132 @@
+"""Precision of an adjusted block: cofactors from the inverse normal matrix, sigma0,
+normalised residuals, correlations, check-point comparison.
+
+Only what is needed is formed: the reduced block M = S^-1 (exterior + camera), the 3 x 3
+diagonal blocks of the points, and the 2 x 2 diagonal blocks of the residual cofactor matrix
+Qvv = P^-1 - A Q A^T, per observation, from M, the point blocks and the per-observation
+coupling blocks Q_rp, summed per image pair like the Schur complement.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.adjust.datum import constraint_rhs, null_space, s_transform
+from pipeline.adjust.geometry import similarity_transform
+from pipeline.errors import ConvergenceError
+
+
+@dataclass(frozen=True)
+class Covariance:
+    m: np.ndarray          # (n_r, n_r) cofactors of exterior + camera unknowns
+    qpp: np.ndarray        # (P, 3, 3) cofactors of the points (0 for fixed points)
+    qvv: np.ndarray        # (N, 2) diagonal of the whitened residual cofactor matrix
+    variance_factor: float  # vTPv / r
+    redundancy: int
+
+    @property
+    def s0(self):
+        return float(np.sqrt(self.variance_factor))
+
+
+def reduced_labels(layout):
+    names = ("X0", "Y0", "Z0", "rx", "ry", "rz")
+    labels = [f"{n}@{img}" for img in layout.images for n in names]
+    return labels + [name if img is None else f"{name}@{img}" for name, img in layout.cam_labels]
+
+
+def _weak_parameters(layout, vector):
+    labels = reduced_labels(layout)
+    top = np.argsort(-np.abs(vector))[:3]
+    return ", ".join(labels[i] for i in top)
+
+
+def _point_blocks(layout, reduced, m):
+    """Q_pp diagonal blocks (P, 3, 3) and Q_rp blocks per observation (N, 6 + k, 3)."""
+    v, cols = reduced.v, layout.cols
+    qpp = reduced.ninv.copy()
+    qrp = np.zeros_like(v)
+    pt = layout.obs_point
+    for a, b, ia, ib in layout.pairs:
+        m_ab = m[np.ix_(cols[a], cols[b])]
+        mv_b = np.einsum("kl,mlj->mkj", m_ab, v[ib])
+        qrp[ia] -= mv_b
+        qpp[pt[ia]] += np.einsum("mka,mkb->mab", v[ia], mv_b)
+        if a != b:
+            mv_a = np.einsum("lk,mlj->mkj", m_ab, v[ia])
+            qrp[ib] -= mv_a
+            qpp[pt[ib]] += np.einsum("mka,mkb->mab", v[ib], mv_a)
+    qpp[~layout.point_free] = 0.0
+    return qpp, qrp
+
+
+def _residual_cofactors(layout, lin, m, qrp, qpp):
+    jr, jp = lin.jr, lin.jp
+    aqa = np.empty((len(jr), 2, 2))
+    for a in range(layout.n_images):
+        s, e = layout.starts[a], layout.starts[a + 1]
+        m_aa = m[np.ix_(layout.cols[a], layout.cols[a])]
+        aqa[s:e] = np.einsum("nik,kl,njl->nij", jr[s:e], m_aa, jr[s:e])
+    cross = np.einsum("nik,nkc,njc->nij", jr, qrp, jp)
+    aqa += cross + np.swapaxes(cross, 1, 2)
+    aqa += np.einsum("nic,ncd,njd->nij", jp, qpp[layout.obs_point], jp)
+    return 1.0 - np.einsum("nii->ni", aqa)
+
+
+def covariance(layout, state, lin, normals):
+    """Cofactors at the solution; ConvergenceError naming the parameters if singular."""
+    reduced = normals.reduce(0.0)
+    free = layout.datum_defect > 0
+    h_r, h_p = null_space(layout, state) if free else (None, None)
+    try:
+        factor = reduced.factor(h_r)
+        smallest, vector = factor.smallest_direction()
+    except np.linalg.LinAlgError:
+        smallest, vector = 0.0, np.linalg.eigh(reduced.s)[1][:, 0]
+    if smallest < 1e-13:
+        raise ConvergenceError(f"geometry too weak: {_weak_parameters(layout, vector)} cannot "
+                               "be determined; fix parameters or add images or points")
+    m = factor.inverse()
+    qpp, qrp = _point_blocks(layout, reduced, m)
+    qvv = _residual_cofactors(layout, lin, m, qrp, qpp)
+    if free:
+        g_p = constraint_rhs(layout, h_p)
+        y_r = factor.solve(reduced.reduce_rhs(np.zeros((layout.n_reduced, 7)), g_p))
+        y_p = reduced.back_substitute(y_r, g_p)
+        m, qpp = s_transform(m, qpp, h_r, h_p, y_r, y_p, g_p)
+    redundancy = layout.n_equations() - layout.n_unknowns() + layout.datum_defect
+    return Covariance(m, qpp, np.clip(qvv, 0.0, 1.0), lin.cost / max(redundancy, 1),
+                      redundancy)
+
+
+def normalised_residuals(lin, cov):
+    """Baarda's w = v / (sigma sqrt(qvv)) per coordinate (N, 2), with the a priori sigma;
+    0 where an observation has no redundancy (qvv ~ 0)."""
+    safe = np.where(cov.qvv > 1e-10, cov.qvv, np.inf)
+    return np.abs(lin.lw) / np.sqrt(safe)
+
+
+def correlations(m, labels, offset, threshold=0.7):
+    """Every pair of camera unknowns with |r| >= threshold, strongest first."""
+    block = m[offset:, offset:]
+    std = np.sqrt(np.clip(np.diag(block), 0.0, None))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = block / np.outer(std, std)
+    i, j = np.triu_indices(len(block), 1)
+    keep = np.isfinite(r[i, j]) & (np.abs(r[i, j]) >= threshold)
+    pairs = [{"a": labels[a], "b": labels[b], "r": float(r[a, b])}
+             for a, b in zip(i[keep], j[keep])]
+    return sorted(pairs, key=lambda p: -abs(p["r"]))
+
+
+def check_point_differences(adjusted, reference, fit_mask, compare_mask, transform):
+    """Differences adjusted - reference (m) at compare_mask points, after the similarity
+    transform fitted on fit_mask when `transform` (free network). None if not possible."""
+    points = adjusted
+    if transform:
+        fit = similarity_transform(adjusted[fit_mask], reference[fit_mask])
+        if fit is None:
+            return None
+        s, rot, t = fit
+        points = s * adjusted @ rot.T + t
+    return points[compare_mask] - reference[compare_mask]

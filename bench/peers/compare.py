@@ -1,0 +1,178 @@
+"""Every calibrator on every scenario and seed, the same observations for all; the tables.
+
+Statistics first (`run` -> records), rendering second (`*_table`), so tests can check the
+numbers without parsing markdown.
+"""
+
+from dataclasses import dataclass
+from functools import partial
+
+import numpy as np
+
+from bench.peers import opencv_fisheye, opencv_omnidir, ours, scipy_baseline
+from bench.peers.accuracy import GridError, HeldOutError, grid_error, grid_limit_deg, held_out_error
+from bench.peers.result import Fit
+from bench.peers.scenario import SCENARIOS, make_scenario
+from bench.peers.tables import markdown, maximum, median, num, quadratic_mean
+
+SEEDS = (0, 1, 2)
+PAPER_SET = ("c", "x0", "y0", "A1", "A2", "A3")
+OURS_PAPER = "ours, c x0 y0 A1-A3"
+
+
+def methods():
+    """(name, fit(scenario) -> Fit) of every method, ours first."""
+    return (
+        (ours.METHOD, ours.fit),
+        (OURS_PAPER, partial(ours.fit, parameters=PAPER_SET, method=OURS_PAPER)),
+        (opencv_fisheye.METHOD, opencv_fisheye.fit),
+        (opencv_omnidir.METHOD, opencv_omnidir.fit),
+        (scipy_baseline.METHOD, scipy_baseline.fit),
+    )
+
+
+@dataclass(frozen=True)
+class Record:
+    scenario: str
+    seed: int
+    fit: Fit
+    grid: GridError | None
+    held: HeldOutError | None
+
+
+def evaluate(scenario, fit):
+    if not fit.ok or fit.project_rays is None:
+        return Record(scenario.spec.name, scenario.seed, fit, None, None)
+    grid = grid_error(fit.project_rays, scenario.truth, grid_limit_deg(scenario.spec.fov_deg))
+    return Record(scenario.spec.name, scenario.seed, fit, grid, held_out_error(fit, scenario))
+
+
+def run(seeds=SEEDS, scenarios=tuple(SCENARIOS), chosen=None, **scenario_kwargs):
+    """Records of every (scenario, seed, method); `chosen` names a subset of methods."""
+    records = []
+    for name in scenarios:
+        for seed in seeds:
+            scenario = make_scenario(name, seed, **scenario_kwargs)
+            for method, fit in methods():
+                if chosen is None or method in chosen:
+                    records.append(evaluate(scenario, fit(scenario)))
+    return records
+
+
+def _select(records, scenario, method):
+    return [r for r in records if r.scenario == scenario and r.fit.method == method]
+
+
+def _note(recs):
+    """Why a method failed or what it could not take, from its first seeds."""
+    notes = []
+    failures = sorted({r.fit.message for r in recs if not r.fit.ok})
+    notes += [f"failed: {m}" for m in failures[:2]]
+    ok = [r.fit for r in recs if r.fit.ok]
+    if ok:
+        dropped = {k: sum(f.dropped.get(k, 0) for f in ok) // len(ok) for k in ok[0].dropped}
+        notes += [f"{v} obs/seed left out ({k})" for k, v in dropped.items() if v]
+        if "max_incidence_deg" in ok[0].extra:
+            limits = sorted({f.extra["max_incidence_deg"] for f in ok})
+            errors = next((f.extra["errors"][0] for f in ok if f.extra["errors"]), "")
+            notes.append("fitted rays < " + "/".join(f"{v:g}" for v in limits) + " deg"
+                         + (f" (at 89.5: {errors.split(':', 1)[1].strip()[:70]})" if errors
+                            else ""))
+        if "xi" in ok[0].extra:
+            notes.append("views used " + ", ".join(f.extra["views"] for f in ok)
+                         + "; xi " + "/".join(f"{f.extra['xi']:.2f}" for f in ok))
+        if "sigma0_px" in ok[0].extra:
+            notes.append("sigma0 " + "/".join(f"{f.extra['sigma0_px']:.3f}" for f in ok) + " px")
+    return "; ".join(notes)
+
+
+def accuracy_rows(records, scenario):
+    rows = []
+    for method, _ in methods():
+        recs = _select(records, scenario, method)
+        if not recs:
+            continue
+        ok = [r for r in recs if r.fit.ok]
+        grid_failed = sum(r.grid.n_failed for r in ok)
+        grid_total = sum(r.grid.n_rays for r in ok)
+        held_failed = sum(r.held.n_failed for r in ok)
+        held_total = sum(r.held.n_points for r in ok)
+        rows.append([
+            method, f"{len(ok)}/{len(recs)}",
+            num(median([r.fit.wall_s for r in ok])),
+            num(quadratic_mean([r.fit.rms_px for r in ok])),
+            num(quadratic_mean([r.grid.rms_px for r in ok])),
+            num(maximum([r.grid.max_px for r in ok])),
+            f"{grid_failed}/{grid_total}" if ok else "-",
+            num(quadratic_mean([r.held.rms_px for r in ok])),
+            f"{held_failed}/{held_total}" if ok else "-",
+            _note(recs),
+        ])
+    return rows
+
+
+ACCURACY_HEADERS = ("method", "success", "wall s (median)", "reproj. RMS px",
+                    "grid RMS px", "grid max px", "grid rays failed", "held-out RMS px",
+                    "held-out failed", "notes")
+
+
+def accuracy_table(records):
+    parts = []
+    for scenario in dict.fromkeys(r.scenario for r in records):
+        grid = grid_limit_deg(SCENARIOS[scenario].fov_deg)
+        parts.append(f"**{scenario}** (ray grid 0..{grid:g} deg)\n\n"
+                     + markdown(ACCURACY_HEADERS, accuracy_rows(records, scenario)))
+    return "\n\n".join(parts)
+
+
+def _wall(records, scenario, method):
+    return median([r.fit.wall_s for r in _select(records, scenario, method) if r.fit.ok])
+
+
+def _accuracy(records, scenario, method, key):
+    return quadratic_mean([getattr(r, key).rms_px for r in _select(records, scenario, method)
+                           if r.fit.ok])
+
+
+def goal_rows(records):
+    """Per scenario: is ours the most accurate, >= 5x faster than scipy, no slower than
+    cv2.fisheye; and is its error consistent with its own covariance (z-scores ~ 1)?"""
+    rows = []
+    peers = [m for m, _ in methods() if not m.startswith("ours")]
+    for scenario in dict.fromkeys(r.scenario for r in records):
+        mine = _select(records, scenario, ours.METHOD)
+        if not any(r.fit.ok for r in mine):
+            rows.append([scenario] + ["ours failed"] * 5)
+            continue
+        grid = _accuracy(records, scenario, ours.METHOD, "grid")
+        held = _accuracy(records, scenario, ours.METHOD, "held")
+        best_peer_grid = min((_accuracy(records, scenario, m, "grid") for m in peers),
+                             key=lambda v: v if np.isfinite(v) else np.inf)
+        best_peer_held = min((_accuracy(records, scenario, m, "held") for m in peers),
+                             key=lambda v: v if np.isfinite(v) else np.inf)
+        wall = _wall(records, scenario, ours.METHOD)
+        speedup = _wall(records, scenario, scipy_baseline.METHOD) / wall
+        vs_fisheye = _wall(records, scenario, opencv_fisheye.METHOD) / wall
+        z = np.concatenate([r.fit.extra["z"] for r in mine if r.fit.ok])
+        z_rms = float(np.sqrt(np.mean(z**2))) if z.size else float("nan")
+
+        def verdict(good):
+            return "yes" if good else "**no**"
+        rows.append([
+            scenario,
+            f"{num(grid)} vs {num(best_peer_grid)}: {verdict(grid < best_peer_grid)}",
+            f"{num(held)} vs {num(best_peer_held)}: {verdict(held < best_peer_held)}",
+            f"{num(speedup)}x: {verdict(speedup >= 5)}",
+            f"{num(vs_fisheye)}x: {verdict(vs_fisheye >= 1)}",
+            f"{num(z_rms)} (n={z.size}): {verdict(0.6 <= z_rms <= 1.5)}",
+        ])
+    return rows
+
+
+GOAL_HEADERS = ("scenario", "grid RMS px, ours vs best peer", "held-out RMS px, ours vs best peer",
+                "speed vs scipy (>= 5x)", "speed vs cv2.fisheye (>= 1x)",
+                "parameter z-score RMS (~1)")
+
+
+def goal_table(records):
+    return markdown(GOAL_HEADERS, goal_rows(records))

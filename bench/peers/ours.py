@@ -1,0 +1,72 @@
+"""Our adjustment (pipeline.adjust) on the same observations and known points as the peers.
+
+A calibration with known target coordinates: bundle mode, datum `control` with every point
+fixed (the peers' known board), the ten camera parameters estimated (or a given subset), the
+configured defaults otherwise (outlier rejection on). Start values are the engine's own,
+inside the timed call.
+"""
+
+import dataclasses
+
+import numpy as np
+
+from bench.peers.result import Fit, camera_projections, failed, rms_per_coordinate, timed
+from bench.peers.scenario import NOMINAL_C_MM
+from pipeline.camera import PARAM_NAMES, Camera, project_object
+from pipeline.config import AdjustmentConfig, CameraConfig
+
+METHOD = "ours"
+
+
+def camera_config(truth, model=None):
+    return CameraConfig(width_px=truth.width_px, height_px=truth.height_px,
+                        pixel_size_mm=truth.pixel_size_mm, model=model or truth.model,
+                        c_mm=NOMINAL_C_MM)
+
+
+def settings(**changes):
+    base = AdjustmentConfig()
+    return dataclasses.replace(base, **dict(dict(mode="bundle", datum="control"), **changes))
+
+
+def adjust_function():
+    """pipeline.adjust.adjust, or None while that stage is not there."""
+    try:
+        from pipeline.adjust import adjust
+    except ImportError:
+        return None
+    return adjust
+
+
+def parameter_z_scores(result_json, truth_params):
+    """(estimate - truth) / std of every estimated camera parameter (std > 0)."""
+    common = result_json.get("interior", {}).get("common", {})
+    z = [(entry["value"] - truth_params[PARAM_NAMES.index(name)]) / entry["std"]
+         for name, entry in common.items() if name in PARAM_NAMES and entry.get("std", 0) > 0]
+    return np.array(z)
+
+
+def fit(scenario, repeats=3, parameters=PARAM_NAMES, method=METHOD):
+    adjust = adjust_function()
+    if adjust is None:
+        return failed(method, "pipeline.adjust.adjust not available")
+    camera = camera_config(scenario.truth)
+    config = settings(parameters=tuple(parameters), sigma_px=scenario.noise_px)
+    observations, reference = scenario.observations, scenario.reference
+    result, wall = timed(lambda: adjust(observations, reference, camera, config), repeats)
+    if not result.converged:
+        return failed(method, "did not converge", wall_s=wall)
+    names = scenario.image_names
+    exteriors = np.array([result.exterior(name) for name in names])
+    params = np.array([result.camera_params(name) for name in names])
+    fitted = Camera(scenario.truth.model, scenario.truth.width_px, scenario.truth.height_px,
+                    scenario.truth.pixel_size_mm, params[0])
+    xy, _ = project_object(fitted.model, scenario.points[scenario.fit_point],
+                           exteriors[scenario.fit_image], params[scenario.fit_image])
+    rms = rms_per_coordinate(fitted.mm_to_px(xy) - scenario.fit_uv)
+    summary = result.to_json()
+    extra = {"sigma0_px": float(result.sigma0_px), "iterations": summary.get("iterations"),
+             "outliers": len(summary.get("outliers", [])),
+             "z": parameter_z_scores(summary, scenario.truth.params).tolist()}
+    return Fit(method, True, "", wall, rms, len(scenario.fit_image), {}, extra,
+               *camera_projections(scenario, fitted, exteriors))

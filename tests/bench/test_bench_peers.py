@@ -1,0 +1,55 @@
+"""The calibrator adapters on a small room block (four stations)."""
+
+import numpy as np
+import pytest
+
+from bench.peers import compare, opencv_fisheye, opencv_omnidir, ours, scipy_baseline
+from bench.peers.accuracy import grid_error, held_out_error
+from bench.peers.scenario import make_scenario
+
+
+@pytest.fixture(scope="module")
+def small():
+    return make_scenario("equisolid 180", 3, n_stations=4)
+
+
+def test_scipy_baseline_recovers_noise_free_truth():
+    exact = make_scenario("equisolid 190", 4, noise_px=0.0, n_stations=4)
+    fit = scipy_baseline.fit(exact)
+    assert fit.ok and fit.rms_px < 1e-5
+    assert grid_error(fit.project_rays, exact.truth, 94.0).max_px < 1e-3
+    assert held_out_error(fit, exact).max_px < 1e-3
+
+
+def test_cv2_fisheye_fits_below_90_degrees(small):
+    fit = opencv_fisheye.fit(small, repeats=1)
+    assert fit.ok, fit.message
+    assert fit.extra["max_incidence_deg"] < 90.0 and 0.07 < fit.rms_px < 0.13
+    assert grid_error(fit.project_rays, small.truth, 85.0).rms_px < 0.5
+    held = held_out_error(fit, small)
+    assert held.n_points > 0 and held.rms_px < 1.0
+
+
+def test_cv2_omnidir_returns_a_fit_or_a_reason(small):
+    fit = opencv_omnidir.fit(small, repeats=1)
+    if fit.ok:
+        assert fit.extra["xi"] > 0 and np.isfinite(fit.rms_px)
+        assert grid_error(fit.project_rays, small.truth, 85.0).n_rays > 0
+    else:
+        assert fit.message
+
+
+def test_ours_adapter(small):
+    if ours.adjust_function() is None:
+        pytest.skip("pipeline.adjust.adjust not available yet")
+    fit = ours.fit(small, repeats=1)
+    assert fit.ok, fit.message
+    assert 0.07 < fit.extra["sigma0_px"] < 0.13
+    assert grid_error(fit.project_rays, small.truth, 85.0).rms_px < 0.2
+
+
+def test_tables_render_every_method(small):
+    fit = scipy_baseline.fit(small)
+    recs = [compare.evaluate(small, fit)]
+    table = compare.accuracy_table(recs)
+    assert "scipy least_squares" in table and "1/1" in table

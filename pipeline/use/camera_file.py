@@ -25,12 +25,14 @@ class CameraSet:
 
     exterior: {image: (6,) array (X0, Y0, Z0 [m], omega, phi, kappa [rad])}.
     max_incidence_deg: the calibrated field (largest incidence angle) if the source says so.
+    points_m: (N, 3) adjusted object points of a results.json (empty otherwise).
     """
 
     common: Camera
     per_image: dict = field(default_factory=dict)
     exterior: dict = field(default_factory=dict)
     max_incidence_deg: float | None = None
+    points_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     def for_image(self, image):
         """The camera of `image` (a file name stem); the common one if it has no own set."""
@@ -110,7 +112,10 @@ def _from_results(data, where):
         pose = _exterior(entry, f"{where}: images.{image}")
         if pose is not None:
             exterior[image] = pose
-    return CameraSet(common, per_image, exterior, _max_incidence(data))
+    points = [[_number(_need(entry, axis, f"{where}: points.{pid}"), f"{where}: points.{pid}")
+               for axis in "XYZ"] for pid, entry in (data.get("points") or {}).items()]
+    return CameraSet(common, per_image, exterior, _max_incidence(data),
+                     np.array(points, float).reshape(-1, 3))
 
 
 def _from_camera_file(data, where):

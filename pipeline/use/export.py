@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from pipeline.camera import incidence_angle
+from pipeline.camera import incidence_angle, object_to_camera
 from pipeline.errors import PipelineError
 
 MODELS = ("opencv-fisheye", "opencv-rational")
@@ -65,6 +65,22 @@ def sensor_field_deg(camera, samples=241):
     return float(np.degrees(incidence_angle(rays[valid]).max()))
 
 
+def observed_field_deg(cameras):
+    """Largest incidence of the adjusted points that image onto the sensor, over the images
+    with known exterior orientation: the field the calibration saw. None without points."""
+    largest = None
+    for image, exterior in cameras.exterior.items():
+        if not len(cameras.points_m):
+            break
+        camera = cameras.for_image(image)
+        points_cam = object_to_camera(cameras.points_m, exterior)
+        _, seen = camera.project_px(points_cam)
+        if seen.any():
+            alpha = float(np.degrees(incidence_angle(points_cam[seen]).max()))
+            largest = alpha if largest is None else max(largest, alpha)
+    return largest
+
+
 def field_rays(camera, max_incidence_deg, samples=161):
     """Rays of a pixel grid over the sensor up to max_incidence_deg and their exact pixels."""
     u, v = np.meshgrid(np.linspace(0, camera.width_px - 1, samples),
@@ -108,13 +124,14 @@ def _unpack(x):
     return K, x[4:]
 
 
-def fit_opencv(camera, model, max_incidence_deg):
-    """Least-squares fit of `model` (MODELS) to `camera` over rays up to max_incidence_deg."""
+def fit_opencv(camera, model, max_incidence_deg, samples=161):
+    """Least-squares fit of `model` (MODELS) to `camera` over the rays of a samples x samples
+    pixel grid up to max_incidence_deg."""
     if model not in MODELS:
         raise ValueError(f"unknown OpenCV model {model!r}; valid: {', '.join(MODELS)}")
     if max_incidence_deg >= OPENCV_LIMIT_DEG:
         raise ValueError("OpenCV models need rays below 90 deg")
-    rays, uv = field_rays(camera, max_incidence_deg)
+    rays, uv = field_rays(camera, max_incidence_deg, samples)
     if len(rays) < 50:
         raise ExportRefused(f"only {len(rays)} sensor rays within {max_incidence_deg:.1f} deg; "
                             "choose a larger --max-incidence-deg")
@@ -133,15 +150,16 @@ def fit_opencv(camera, model, max_incidence_deg):
                      float(np.sqrt(np.mean(error**2))), float(error.max()), len(rays))
 
 
-def holds_up_to_deg(camera, model, tolerance_px, upper_deg, steps=8):
-    """Largest incidence (to within 90/2^steps deg) up to which the fit stays in tolerance."""
+def holds_up_to_deg(camera, model, tolerance_px, upper_deg, steps=8, samples=81):
+    """Largest incidence (to within 90/2^steps deg) up to which the fit stays in tolerance,
+    by bisection on a coarser ray grid than the export's own fit."""
     lo, hi = 0.0, min(upper_deg, OPENCV_LIMIT_DEG - 0.1)
-    if fit_opencv(camera, model, hi).fit_max_px <= tolerance_px:
+    if fit_opencv(camera, model, hi, samples).fit_max_px <= tolerance_px:
         return hi
     for _ in range(steps):
         mid = 0.5 * (lo + hi)
         try:
-            ok = fit_opencv(camera, model, mid).fit_max_px <= tolerance_px
+            ok = fit_opencv(camera, model, mid, samples).fit_max_px <= tolerance_px
         except ExportRefused:  # too few rays so close to the axis: treat as holding
             ok = True
         lo, hi = (mid, hi) if ok else (lo, mid)

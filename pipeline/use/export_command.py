@@ -13,7 +13,7 @@ import cv2
 from pipeline.errors import InputError
 from pipeline.io import atomic_write
 from pipeline.use.camera_file import load_cameras, write_camera_file
-from pipeline.use.export import export_fit, sensor_field_deg
+from pipeline.use.export import export_fit, observed_field_deg, sensor_field_deg
 
 OPENCV_MODEL = {"opencv-fisheye": "opencv-fisheye", "opencv": "opencv-rational",
                 "colmap": "opencv-fisheye"}
@@ -65,14 +65,16 @@ def write_colmap(path, fits, source=""):
 
 
 def fitted_field_deg(args, cameras):
-    """--max-incidence-deg, else the calibrated field from results, else the sensor's."""
+    """--max-incidence-deg, else results' max_incidence_deg, else the field of the adjusted
+    points seen in the images, else the whole sensor's."""
     if args.max_incidence_deg is not None:
         if not 0.0 < args.max_incidence_deg < 180.0:
             raise InputError(f"--max-incidence-deg {args.max_incidence_deg}: give 0 < deg < 180")
         return args.max_incidence_deg
     if cameras.max_incidence_deg is not None:
         return cameras.max_incidence_deg
-    return sensor_field_deg(cameras.common)
+    observed = observed_field_deg(cameras)
+    return observed if observed is not None else sensor_field_deg(cameras.common)
 
 
 def _report(fit, path):

@@ -147,3 +147,18 @@ def test_json_camera_file_round_trips(tmp_path):
     view = PerspectiveView(200, 150, 60, view_rotation(10, 5, 0))
     np.testing.assert_array_equal(remap_tables(original.common, view).map_x,
                                   remap_tables(loaded.common, view).map_x)
+
+
+def test_fitted_field_is_that_of_the_adjusted_points_on_the_sensor(tmp_path):
+    # Camera frame = object frame (zero angles); points at 30 and 50 deg image onto the
+    # sensor, the one at 70 deg falls beside it (r = 13.8 mm > 12 mm).
+    alphas = np.radians([30.0, 50.0, 70.0])
+    xyz = 2.0 * np.c_[np.sin(alphas), np.zeros(3), -np.cos(alphas)]
+    points = {str(i): {a: {"value": float(v), "std": 0.0} for a, v in zip("XYZ", p)}
+              for i, p in enumerate(xyz)}
+    pose = {n: {"value": 0.0, "std": 0.0} for n in ("X0", "Y0", "Z0", "omega", "phi", "kappa")}
+    results = write_results(tmp_path / "results.json", NARROW, points=points,
+                            images={"a": pose})
+    out = tmp_path / "cv.yaml"
+    assert cli_main(["export", str(results), "--to", "opencv-fisheye", "--out", str(out)]) == 0
+    assert _read_storage(out)["fov_deg"] == pytest.approx(100.0)

@@ -4,24 +4,26 @@ w = |v| / (sigma sqrt(qvv)) per image coordinate, with the a priori sigma of the
 (Baarda's w-test); an image point is suspect when either coordinate exceeds the critical value
 (3.29: alpha0 = 0.1 % two-sided per coordinate, so about 1 in 1,000 good coordinates is
 flagged in a large block). Removing one gross error changes the residuals of its neighbours,
-so each round removes a safe batch: the largest w, then further suspects only if they share
-neither an image nor a point with one already chosen.
+so each round removes a safe batch: the largest w, and further suspects only if no larger
+suspect shares their image or point and their w is at least half the largest (a gross error
+smears into its neighbours; those must wait for the next round).
 """
 
 import numpy as np
 
 
-def select(layout, w, critical):
+def select(layout, w, critical, fraction=0.5):
     """Mask (N,) of the observations to remove this round; w is (N,) the max over u, v."""
     suspects = np.flatnonzero(w > critical)
     chosen = np.zeros(len(w), bool)
+    if not len(suspects):
+        return chosen
+    floor = fraction * w[suspects].max()
     images, points = set(), set()
     for i in suspects[np.argsort(-w[suspects])]:
         a, p = int(layout.obs_image[i]), int(layout.obs_point[i])
-        if a in images or p in points:
-            continue
-        chosen[i] = True
-        images.add(a)
+        chosen[i] = w[i] >= floor and a not in images and p not in points
+        images.add(a)  # a larger suspect blocks its image and point, chosen or not
         points.add(p)
     return chosen
 

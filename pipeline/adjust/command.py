@@ -1,0 +1,37 @@
+"""`fisheye adjust CONFIG [--out DIR]`: input.observations + input.reference -> results.json.
+
+results.json (SPEC section 4) is written atomically beside config.effective.yaml, and only
+for a converged adjustment: a stale one from an earlier run is removed first.
+"""
+
+import logging
+from pathlib import Path
+
+from pipeline import config, io
+from pipeline.adjust.engine import adjust
+from pipeline.errors import ConfigError
+
+log = logging.getLogger(__name__)
+
+
+def _input(cfg, key):
+    path = getattr(cfg.input, key)
+    if not path:
+        raise ConfigError(f"input.{key} is not set; give the csv file to adjust")
+    return path
+
+
+def main(args):
+    cfg = config.load(args.config)
+    out_dir = Path(args.out) if args.out else Path(cfg.output.dir)
+    observations = io.read_observations(_input(cfg, "observations"))
+    reference = io.read_reference(_input(cfg, "reference"))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "results.json").unlink(missing_ok=True)
+    result = adjust(observations, reference, cfg.camera, cfg.adjustment)
+    io.write_json(out_dir / "results.json", result.to_json())
+    config.dump(cfg, out_dir / "config.effective.yaml")
+    print(f"adjust: {cfg.adjustment.mode} {cfg.camera.model}, sigma0 {result.sigma0_px:.4f} px, "
+          f"{len(result.outliers)} outliers removed, {len(result.warnings)} warnings -> "
+          f"{out_dir / 'results.json'}")
+    return 0

@@ -1,0 +1,12 @@
+"""Shared synthetic blocks (pipeline.adjust.simulate): built once per test session."""
+
+import numpy as np
+import pytest
+
+from pipeline.adjust.simulate import room_block
+
+
+@pytest.fixture(scope="session")
+def exact_block():
+    """Nine fisheye stations in a 4 x 5 x 3 m room, 140 targets, no noise."""
+    return room_block(np.random.default_rng(0))

@@ -1,0 +1,58 @@
+"""`fisheye adjust CONFIG`: csv files in, results.json and the effective config out."""
+
+import json
+
+import numpy as np
+
+from pipeline import io
+from pipeline.adjust.simulate import room_block
+from pipeline.cli import main
+
+
+def write_inputs(tmp_path, block, extra=""):
+    io.write_observations(tmp_path / "observations.csv", block.observations)
+    io.write_reference(tmp_path / "reference.csv", block.reference)
+    config = tmp_path / "config.yaml"
+    config.write_text("camera: {model: equisolid, c_mm: 8.0}\n"
+                      "input: {observations: observations.csv, reference: reference.csv}\n"
+                      f"output: {{dir: out}}\n{extra}", encoding="utf-8")
+    return config
+
+
+def test_adjust_writes_results_and_effective_config(tmp_path, capsys):
+    block = room_block(np.random.default_rng(0), noise_px=0.1)
+    config = write_inputs(tmp_path, block)
+    assert main(["adjust", str(config)]) == 0
+    out = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert out["converged"] and out["mode"] == "bundle"
+    assert 0.09 < out["sigma0_px"] < 0.11
+    assert (tmp_path / "out" / "config.effective.yaml").exists()
+    assert "sigma0" in capsys.readouterr().out
+    assert main(["adjust", str(config), "--out", str(tmp_path / "other")]) == 0
+    assert (tmp_path / "other" / "results.json").exists()
+
+
+def test_bad_input_exits_2_with_one_line(tmp_path, capsys):
+    block = room_block(np.random.default_rng(0))
+    config = write_inputs(tmp_path, block, "adjustment: {mode: resection}\n")
+    assert main(["adjust", str(config)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "mode resection needs the observations of one" in err
+    assert not (tmp_path / "out" / "results.json").exists()
+
+
+def test_missing_input_key_exits_2(tmp_path, capsys):
+    config = tmp_path / "config.yaml"
+    config.write_text("input: {reference: r.csv}\n", encoding="utf-8")
+    assert main(["adjust", str(config)]) == 2
+    assert "input.observations is not set" in capsys.readouterr().err
+
+
+def test_not_converged_exits_1_without_results(tmp_path, capsys):
+    block = room_block(np.random.default_rng(0), noise_px=0.1)
+    config = write_inputs(tmp_path, block, "adjustment: {max_iterations: 1}\n")
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "results.json").write_text("{}")  # stale, from an earlier run
+    assert main(["adjust", str(config)]) == 1
+    assert "max_iterations" in capsys.readouterr().err
+    assert not (tmp_path / "out" / "results.json").exists()

@@ -1,0 +1,45 @@
+"""Baarda's data snooping finds injected gross errors and leaves good observations alone."""
+
+import numpy as np
+
+from pipeline.adjust import adjust
+from pipeline.adjust.simulate import TRUTH_PARAMS, room_block
+from pipeline.config import AdjustmentConfig
+from pipeline.io import Observations
+
+
+def with_gross_errors(block, rng, count, low, high):
+    obs = block.observations
+    rows = rng.choice(len(obs), count, replace=False)
+    uv = obs.uv_px.copy()
+    angle = rng.uniform(0, 2 * np.pi, count)
+    uv[rows] += rng.uniform(low, high, count)[:, None] * np.stack([np.cos(angle),
+                                                                   np.sin(angle)], 1)
+    bad = {(obs.images[i], obs.ids[i]) for i in rows}
+    return Observations(obs.images, obs.ids, uv, obs.sigma_px, {}), bad
+
+
+def test_finds_five_gross_errors_without_false_removal():
+    """~1,000 image points (1,700 coordinates), 5 gross errors of 3-20 px. The a priori sigma
+    (0.1 px) is set a little above the noise (0.07 px) as in practice: at 3.29 with the exact
+    sigma about alpha0 = 0.1 % of all good coordinates would be flagged (see the next test)."""
+    rng = np.random.default_rng(21)
+    block = room_block(rng, noise_px=0.07, n_points=160)
+    obs, bad = with_gross_errors(block, rng, 5, 3.0, 20.0)
+    result = adjust(obs, block.reference, block.camera, AdjustmentConfig(sigma_px=0.1))
+    assert set(result.removed) == bad
+    assert all(o["normalized_residual"] > 3.29 for o in result.outliers)
+    assert not result.used[[i for i, k in enumerate(zip(obs.images, obs.ids)) if k in bad]].any()
+    assert result.used.sum() == len(obs) - 5
+    np.testing.assert_allclose(result.camera_params("img00")[0], TRUTH_PARAMS[0], atol=1e-3)
+    out = result.to_json()
+    assert {(o["image"], o["id"]) for o in out["outliers"]} == bad
+
+
+def test_false_alarm_rate_is_about_alpha0():
+    rng = np.random.default_rng(5)
+    block = room_block(rng, noise_px=0.1)
+    result = adjust(block.observations, block.reference, block.camera, AdjustmentConfig())
+    coordinates = 2 * len(block.observations)
+    assert len(result.outliers) <= 0.004 * coordinates  # expected 0.1 %, a few at most
+    assert 0.9 < result.sigma0_px / 0.1 < 1.1

@@ -14,7 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pipeline.camera import Camera, angles_from_matrix, rad_to_gon, rotation_matrix
+from pipeline.camera import Camera, angles_from_matrix, rotation_matrix
 from pipeline.errors import InputError
 
 INTERPOLATIONS = {"linear": cv2.INTER_LINEAR, "cubic": cv2.INTER_CUBIC,
@@ -78,11 +78,10 @@ def apply_tables(image, tables, interpolation="linear", transparent=False):
 
 
 def exterior_of_view(exterior, rotation):
-    """(X0, Y0, Z0 [m], omega, phi, kappa [gon]) of a view of an image with known exterior."""
+    """(6,) X0, Y0, Z0 [m], omega, phi, kappa [rad] of a view of an image whose exterior
+    orientation is `exterior` (same form): same centre, rotation R_image @ R_camera_from_view."""
     r_view = rotation_matrix(exterior[3:6]) @ rotation
-    angles = rad_to_gon(angles_from_matrix(r_view))
-    return dict(zip(("X0", "Y0", "Z0", "omega", "phi", "kappa"),
-                    [*map(float, exterior[:3]), *map(float, angles)]))
+    return np.r_[exterior[:3], angles_from_matrix(r_view)]
 
 
 def view_camera(view, pixel_size_mm):

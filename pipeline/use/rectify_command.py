@@ -72,17 +72,23 @@ def _check_size(width, height):
 
 
 def sidecar_writer(view, cameras, results_path):
-    """A function writing the view description beside each output image."""
+    """A function writing the view description beside each output image.
+
+    For a perspective view it is also a camera file of the virtual pinhole (model
+    perspective, c = focal length), with the view's exterior orientation under "images"
+    when the calibration knows the image's.
+    """
     def write(stem, camera, path):
         data = {"view": view.kind, "source_image": stem, "calibration": str(results_path),
                 "width_px": view.width_px, "height_px": view.height_px,
                 "R_camera_from_view": view.rotation.tolist(), **view.describe()}
         exterior = cameras.exterior.get(stem)
+        poses = {} if exterior is None else {stem: exterior_of_view(exterior, view.rotation)}
         if view.kind == "perspective":
             virtual = view_camera(view, camera.pixel_size_mm)
-            data.update(camera_file_dict(CameraSet(virtual)))
-        if exterior is not None:
-            data["exterior"] = exterior_of_view(exterior, view.rotation)
+            data.update(camera_file_dict(CameraSet(virtual, exterior=poses)))
+        elif poses:
+            data["images"] = camera_file_dict(CameraSet(camera, exterior=poses))["images"]
         write_json(path, data)
     return write
 

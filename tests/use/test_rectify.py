@@ -9,9 +9,9 @@ import cv2
 import numpy as np
 import pytest
 
-from pipeline.camera import parameter_vector
+from pipeline.camera import parameter_vector, project_object, rotation_matrix
 from pipeline.cli import main as cli_main
-from pipeline.use.camera_file import load_camera
+from pipeline.use.camera_file import load_cameras
 from pipeline.use.rectify import apply_tables, remap_tables
 from pipeline.use.views import PanoramaView, PerspectiveView, view_rotation
 
@@ -136,11 +136,19 @@ def test_rectify_command_writes_views_with_their_pinhole(tmp_path):
     f = 160.0 / np.tan(np.radians(30.0))
     np.testing.assert_allclose(info["K"], [[f, 0, 159.5], [0, f, 119.5], [0, 0, 1]])
     # The view of a zenith camera turned 20 deg to the right: omega stays 200 gon.
-    assert info["exterior"]["omega"] == pytest.approx(200.0)
-    assert info["exterior"]["phi"] == pytest.approx(-20.0 / 0.9)
-    virtual = load_camera(out / "a_perspective.json")
-    assert virtual.model == "perspective"
-    assert virtual.params[0] / virtual.pixel_size_mm == pytest.approx(f)
+    assert info["images"]["a"]["omega"] == pytest.approx(200.0)
+    assert info["images"]["a"]["phi"] == pytest.approx(-20.0 / 0.9)
+    virtual = load_cameras(out / "a_perspective.json")
+    assert virtual.common.model == "perspective"
+    assert virtual.common.params[0] / virtual.common.pixel_size_mm == pytest.approx(f)
+    # The virtual camera with its exterior images object points where the view shows them.
+    view = PerspectiveView(320, 240, 60.0, view_rotation(20.0, 0.0, 0.0))
+    image_pose = np.r_[1.0, 2.0, 1.5, np.pi, 0.0, 0.0]
+    points = image_pose[:3] + view.rays(np.array([[10.0, 20.0], [300.0, 200.0], [160, 5]])) \
+        @ rotation_matrix(image_pose[3:]).T * 2.5  # rays of the view, in object space
+    xy, ok = project_object("perspective", points, virtual.exterior["a"], virtual.common.params)
+    np.testing.assert_allclose(virtual.common.mm_to_px(xy),
+                               [[10.0, 20.0], [300.0, 200.0], [160, 5]], atol=1e-6)
     # Image b has its own principal point: its view differs from a's.
     other = cv2.imread(str(out / "b_perspective.png"), cv2.IMREAD_UNCHANGED)
     assert np.abs(other[..., 0].astype(int) - image[..., 0]).max() > 20

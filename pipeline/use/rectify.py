@@ -153,8 +153,11 @@ def _rectify_one(source, cameras, cache, view, out_dir, interpolation, transpare
                              "full-resolution images of the calibrated camera")
     out = apply_tables(image, cache.get(camera), interpolation, transparent)
     target = output_path(out_dir, source, view.kind, transparent)
-    if not cv2.imwrite(str(target), out):
+    partial = target.with_name(f".{target.stem}.partial{target.suffix}")  # cv2 needs the suffix
+    if not cv2.imwrite(str(partial), out):
+        partial.unlink(missing_ok=True)
         return RectifyResult(source, None, f"cannot write {target}")
+    os.replace(partial, target)  # no half-written image under the final name
     sidecar(source.stem, camera, target.with_suffix(".json"))
     return RectifyResult(source, target)
 

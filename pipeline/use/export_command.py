@@ -3,7 +3,8 @@
 opencv-fisheye: cv2.FileStorage YAML (SPEC section 4: image_width, image_height, K, D (4x1),
 fov_deg, fit_rms_px, fit_max_px); opencv: the same with the rational model, D (8x1) in
 cv2.projectPoints order (k1, k2, p1, p2, k3, k4, k5, k6); colmap: cameras.txt with
-OPENCV_FISHEYE cameras; json: our camera file, loaded again by `fisheye rectify`.
+OPENCV_FISHEYE cameras (FULL_OPENCV where only the rational model holds); json: our
+camera file, loaded again by `fisheye rectify`.
 """
 
 from pathlib import Path
@@ -13,10 +14,15 @@ import cv2
 from pipeline.errors import InputError
 from pipeline.io import atomic_write
 from pipeline.use.camera_file import load_cameras, write_camera_file
-from pipeline.use.export import export_fit, observed_field_deg, sensor_field_deg
+from pipeline.use.export import (
+    OPENCV_LIMIT_DEG,
+    ExportRefused,
+    export_fit,
+    observed_field_deg,
+    sensor_field_deg,
+)
 
-OPENCV_MODEL = {"opencv-fisheye": "opencv-fisheye", "opencv": "opencv-rational",
-                "colmap": "opencv-fisheye"}
+OPENCV_MODEL = {"opencv-fisheye": "opencv-fisheye", "opencv": "opencv-rational"}
 
 
 def write_opencv_yaml(path, fit, source=""):
@@ -41,12 +47,29 @@ def write_opencv_yaml(path, fit, source=""):
     tmp.replace(path)
 
 
+COLMAP_MODEL = {"opencv-fisheye": "OPENCV_FISHEYE", "opencv-rational": "FULL_OPENCV"}
+
+
 def colmap_line(camera_id, fit):
-    """One cameras.txt line: OPENCV_FISHEYE fx fy cx cy k1..k4, principal point +0.5 px."""
+    """One cameras.txt line, fx fy cx cy then D in OpenCV's order (COLMAP's too), with the
+    principal point moved by +0.5 px to COLMAP's pixel origin."""
     k = fit.K
     params = [k[0, 0], k[1, 1], k[0, 2] + 0.5, k[1, 2] + 0.5, *fit.D]
-    return f"{camera_id} OPENCV_FISHEYE {fit.width_px} {fit.height_px} " + \
+    return f"{camera_id} {COLMAP_MODEL[fit.model]} {fit.width_px} {fit.height_px} " + \
         " ".join(f"{p:.12g}" for p in params)
+
+
+def colmap_fit(camera, field_deg, tolerance_px):
+    """OPENCV_FISHEYE, or FULL_OPENCV (rational) where only that one holds in tolerance."""
+    try:
+        return export_fit(camera, "opencv-fisheye", field_deg, tolerance_px)
+    except ExportRefused as refused:
+        if field_deg >= OPENCV_LIMIT_DEG:
+            raise
+        try:
+            return export_fit(camera, "opencv-rational", field_deg, tolerance_px)
+        except ExportRefused:
+            raise refused from None
 
 
 def write_colmap(path, fits, source=""):
@@ -93,18 +116,17 @@ def main(args):
               "per-image parameter set(s))")
         return 0
     field = fitted_field_deg(args, cameras)
-    model = OPENCV_MODEL[args.format]
     if args.format == "colmap":
         if out.is_dir():
             out = out / "cameras.txt"
         labels = [("common interior orientation", cameras.common)] + \
             [(f"image {name}", cam) for name, cam in sorted(cameras.per_image.items())]
-        fits = [(label, export_fit(cam, model, field, args.tolerance_px)) for label, cam in labels]
+        fits = [(label, colmap_fit(cam, field, args.tolerance_px)) for label, cam in labels]
         write_colmap(out, fits, str(args.results))
         for _, fit in fits:
             _report(fit, out)
         return 0
-    fit = export_fit(cameras.common, model, field, args.tolerance_px)
+    fit = export_fit(cameras.common, OPENCV_MODEL[args.format], field, args.tolerance_px)
     write_opencv_yaml(out, fit, str(args.results))
     _report(fit, out)
     if cameras.per_image:

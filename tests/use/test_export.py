@@ -162,3 +162,13 @@ def test_fitted_field_is_that_of_the_adjusted_points_on_the_sensor(tmp_path):
     out = tmp_path / "cv.yaml"
     assert cli_main(["export", str(results), "--to", "opencv-fisheye", "--out", str(out)]) == 0
     assert _read_storage(out)["fov_deg"] == pytest.approx(100.0)
+
+
+def test_colmap_falls_back_to_full_opencv_where_only_it_holds(tmp_path):
+    # PINHOLE's decentering is beyond the fisheye model (0.03 px) but in the rational one.
+    results = write_results(tmp_path / "results.json", PINHOLE)
+    out = tmp_path / "cameras.txt"
+    assert cli_main(["export", str(results), "--to", "colmap", "--out", str(out),
+                     "--tolerance-px", "0.01"]) == 0
+    line = next(ln.split() for ln in out.read_text().splitlines() if not ln.startswith("#"))
+    assert line[1] == "FULL_OPENCV" and len(line) == 4 + 12

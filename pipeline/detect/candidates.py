@@ -42,8 +42,9 @@ def binary(sig, window_px, ratio):
     small = cv2.resize(sig, (max(sig.shape[1] // 4, 1), max(sig.shape[0] // 4, 1)),
                        interpolation=cv2.INTER_AREA)
     mean_small = cv2.blur(small, (max(k // 4, 3) | 1,) * 2, borderType=cv2.BORDER_REFLECT)
-    mean = cv2.resize(mean_small, (sig.shape[1], sig.shape[0]), interpolation=cv2.INTER_LINEAR)
-    return (sig > ratio * mean + 0.01).astype(np.uint8)
+    threshold = cv2.resize(ratio * mean_small + 0.01, (sig.shape[1], sig.shape[0]),
+                           interpolation=cv2.INTER_LINEAR)
+    return cv2.compare(sig, threshold, cv2.CMP_GT) // 255
 
 
 def components(mask, min_area, max_area, min_fill=0.35):

@@ -88,16 +88,14 @@ def detect_markers(gray8, dictionary, min_marker_px, side, offset):
     return markers, [q.reshape(4, 2) for q in rejected]
 
 
-def inside_markers(uv_px, markers, margin=0.1):
-    """Mask of points inside any marker's quad (grown by `margin` of its side)."""
-    uv = np.asarray(uv_px, float).reshape(-1, 2)
-    inside = np.zeros(len(uv), bool)
+def marker_mask(image_shape, markers, margin=0.02):
+    """uint8 mask (1 inside) of the marker quads, grown by `margin` of their side."""
+    mask = np.zeros(image_shape, np.uint8)
     for m in markers:
         c = m.corners.mean(axis=0)
-        quad = (c + (m.corners - c) * (1.0 + 2 * margin)).astype(np.float32)
-        for i in np.flatnonzero(~inside):
-            inside[i] = cv2.pointPolygonTest(quad, tuple(map(float, uv[i])), False) >= 0
-    return inside
+        quad = c + (m.corners - c) * (1.0 + 2 * margin)
+        cv2.fillConvexPoly(mask, np.round(quad).astype(np.int32), 1)
+    return mask
 
 
 def assign_discs(markers, disc_uv, disc_diameter_px, gate_local=1.0):

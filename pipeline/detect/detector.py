@@ -14,7 +14,7 @@ import numpy as np
 from pipeline.detect import candidates as cand
 from pipeline.detect import coded
 from pipeline.detect.ellipse import fit_disc
-from pipeline.detect.imageio import GreenImage, from_array, linear_to_srgb8
+from pipeline.detect.imageio import GreenImage, from_array
 
 
 @dataclass(frozen=True)
@@ -112,8 +112,9 @@ def _surround_reason(sig, c):
     return ""
 
 
-def find_discs(sig, valid, cfg):
-    """Fitted discs and rejections from candidates of the target-bright signal image."""
+def find_discs(sig, valid, cfg, marker_mask=None):
+    """Fitted discs and rejections from candidates of the target-bright signal image;
+    candidates on `marker_mask` (ArUco markers read) are marker modules, not discs."""
     min_area = max(int(np.pi / 4 * (cfg.min_diameter_px * 0.6) ** 2), 3)
     max_area = int(np.pi / 4 * cfg.max_diameter_px ** 2 * 1.3)
     window = 2.5 * cfg.max_diameter_px
@@ -121,6 +122,10 @@ def find_discs(sig, valid, cfg):
     comps, rejected = cand.components(mask, min_area, max_area)
     fits = []
     for c in comps:
+        u, v = np.round(c.centre).astype(int)
+        if marker_mask is not None and marker_mask[v, u]:
+            rejected.append(cand.Rejected(c.centre, "inside an ArUco marker"))
+            continue
         if not 0.75 < c.fill < 1.25:
             rejected.append(cand.Rejected(c.centre, "component not elliptical"))
             continue
@@ -139,28 +144,30 @@ def find_discs(sig, valid, cfg):
 
 def _unique(fits, rejected):
     """Drop the second of two fits that converged onto the same disc."""
-    keep = []
-    for f in sorted(fits, key=lambda f: f.relative_rms):
-        if any(np.hypot(*(f.centre - k.centre)) < 0.5 * k.diameter_px for k in keep):
-            rejected.append(cand.Rejected(f.centre, "duplicate of another disc"))
-            continue
-        keep.append(f)
-    return keep
+    fits = sorted(fits, key=lambda f: f.relative_rms)
+    uv = np.array([f.centre for f in fits]).reshape(-1, 2)
+    radius = 0.5 * np.array([f.diameter_px for f in fits])
+    keep = np.ones(len(fits), bool)
+    for i in range(1, len(fits)):
+        near = np.hypot(*(uv[:i] - uv[i]).T) < radius[:i]
+        if (near & keep[:i]).any():
+            keep[i] = False
+            rejected.append(cand.Rejected(uv[i], "duplicate of another disc"))
+    return [f for f, k in zip(fits, keep) if k]
 
 
 def detect(image, cfg, markers=True):
     """Detections of one image (array or GreenImage) under TargetsConfig `cfg`."""
     green = _as_green(image)
     sig = cand.signal(green.data, cfg.polarity)
-    fits, rejected = find_discs(sig, green.valid, cfg)
-    result = Detections(green.shape, [], rejected, [])
     found_markers = []
     if markers and cfg.polarity == "bright":
         dictionary = coded.get_dictionary(cfg.dictionary)
-        found_markers, _ = coded.detect_markers(linear_to_srgb8(green.data), dictionary,
-                                                cfg.min_marker_px, cfg.marker_side,
-                                                cfg.marker_offset)
-    fits = _drop_marker_modules(fits, found_markers, rejected)
+        found_markers, _ = coded.detect_markers(green.encoded8(), dictionary, cfg.min_marker_px,
+                                                cfg.marker_side, cfg.marker_offset)
+    marker_mask = coded.marker_mask(green.shape, found_markers) if found_markers else None
+    fits, rejected = find_discs(sig, green.valid, cfg, marker_mask)
+    result = Detections(green.shape, [], rejected, [])
     fits = _fit_missing_coded(sig, green.valid, fits, found_markers, cfg, rejected)
     uv = np.array([f.centre for f in fits]).reshape(-1, 2)
     diam = np.array([f.diameter_px for f in fits])
@@ -174,16 +181,6 @@ def detect(image, cfg, markers=True):
             result.marker_rejections.append((m, reason))
     result.accepted = [to_detection(f, i) for f, i in zip(fits, ids)]
     return result
-
-
-def _drop_marker_modules(fits, markers, rejected):
-    """White modules of a marker can look like discs: drop fits inside a marker quad."""
-    if not markers or not fits:
-        return fits
-    inside = coded.inside_markers([f.centre for f in fits], markers, margin=0.02)
-    for f in np.array(fits, dtype=object)[inside]:
-        rejected.append(cand.Rejected(f.centre, "inside an ArUco marker"))
-    return [f for f, i in zip(fits, inside) if not i]
 
 
 def _fit_missing_coded(sig, valid, fits, markers, cfg, rejected):

@@ -31,6 +31,11 @@ class GreenImage:
     valid: np.ndarray | None = None
     encoding: str = "linear"
     meta: dict = field(default_factory=dict)
+    srgb8: np.ndarray | None = field(default=None, repr=False)  # the 8-bit file data, if any
+
+    def encoded8(self):
+        """8-bit sRGB-encoded image (ArUco, overlays): the file's own bytes when it had them."""
+        return self.srgb8 if self.srgb8 is not None else linear_to_srgb8(self.data)
 
     @property
     def shape(self):
@@ -47,12 +52,14 @@ _SRGB_LUT = srgb_to_linear(np.arange(256) / 255.0)
 
 
 def linear_to_srgb8(linear):
-    """8-bit sRGB encoding of linear values (for ArUco and overlays)."""
+    """8-bit sRGB encoding of linear values (for ArUco and overlays), by a 4096-entry table."""
     x = np.clip(np.asarray(linear, dtype=np.float32), 0.0, 1.0)
-    lut_in = np.linspace(0.0, 1.0, 4097, dtype=np.float32)
-    lut = np.where(lut_in <= 0.0031308, 12.92 * lut_in, 1.055 * lut_in ** (1 / 2.4) - 0.055)
-    idx = np.rint(x * 4096).astype(np.int32)
-    return np.rint(lut[idx] * 255.0).astype(np.uint8)
+    return _ENCODE_LUT[(x * 4095.0 + 0.5).astype(np.uint16)]
+
+
+_LUT_IN = np.linspace(0.0, 1.0, 4096)
+_ENCODE_LUT = np.rint(255.0 * np.where(_LUT_IN <= 0.0031308, 12.92 * _LUT_IN,
+                                       1.055 * _LUT_IN ** (1 / 2.4) - 0.055)).astype(np.uint8)
 
 
 def from_array(array):
@@ -62,7 +69,7 @@ def from_array(array):
     if a.ndim == 3:
         a = a[..., 1]
     if a.dtype == np.uint8:
-        return GreenImage(_SRGB_LUT[a], None, "srgb8")
+        return GreenImage(_SRGB_LUT[a], None, "srgb8", srgb8=a)
     if a.dtype == np.uint16:
         return GreenImage((a.astype(np.float32) / 65535.0), None, "linear16")
     if np.issubdtype(a.dtype, np.floating):
@@ -81,7 +88,7 @@ def read_green(path):
     if a is None:
         raise InputError(f"{path}: cannot decode the image; use PNG, TIFF, JPEG or camera RAW")
     image = from_array(a)
-    return GreenImage(image.data, None, image.encoding, {"path": str(path)})
+    return GreenImage(image.data, None, image.encoding, {"path": str(path)}, image.srgb8)
 
 
 def _read_raw(path):

@@ -22,7 +22,9 @@ from pipeline.adjust.initial import robust_resection
 from pipeline.match.resection import Predictor, refine
 
 RMS_FLOOR_PX = 0.3
-ITERATIONS = 3
+MAX_ROUNDS = 8
+GATE_GROWTH = 0.05   # of the half diagonal: excess radius that doubles the gate
+GATE_CAP = 0.03      # of the half diagonal: the widest gate
 
 
 @dataclass
@@ -38,6 +40,12 @@ class Identification:
 
     def counts(self):
         return {s: self.status.count(s) for s in set(self.status)}
+
+
+def _frame(camera):
+    """Image centre (px) and half diagonal (px), the scale of the gates."""
+    centre = np.array([(camera.width_px - 1) / 2.0, (camera.height_px - 1) / 2.0])
+    return centre, 0.5 * np.hypot(camera.width_px, camera.height_px)
 
 
 def _fail(n, ids, status, message):
@@ -78,53 +86,86 @@ def identify(uv_px, marker_ids, reference, camera, cfg, rng=None):
     good = coded[est.inliers]
     pred = refine(Predictor(camera, est.exterior), uv[good],
                   reference.xyz_m[[index[str(marker_ids[i])] for i in good]])
-    ref_of = np.full(n, -1)
-    for _ in range(ITERATIONS):
+    centre, half = _frame(camera)
+    coverage = float(np.hypot(*(uv[good] - centre).T).max())
+    ref_of = np.full(n, -2)
+    for _ in range(MAX_ROUNDS):
         uv_ref, visible = pred.project(reference.xyz_m)
-        ref_of, status, rms = _assign(uv, marker_ids, index, coded, uv_ref, visible, cfg)
+        rho = np.hypot(*(uv_ref - centre).T)
+        # Beyond the radius the identified points cover, the prediction extrapolates the
+        # distortion: widen the gate there (quadratically, capped) so the next ring is found.
+        excess = np.clip(rho - coverage, 0.0, None) / (GATE_GROWTH * half)
+        gates = np.minimum(cfg.match_gate * max(pred.rms_px, RMS_FLOOR_PX) * (1 + excess**2),
+                           GATE_CAP * half)
+        previous = ref_of
+        ref_of, status = _assign(uv, marker_ids, index, coded, uv_ref, visible, gates)
         matched = np.flatnonzero(ref_of >= 0)
+        if np.array_equal(ref_of, previous) or len(matched) < 4:
+            break
         pred = refine(pred, uv[matched], reference.xyz_m[ref_of[matched]])
+        coverage = max(coverage, float(np.hypot(*(uv[matched] - centre).T).max()))
+    pred = _final_check(pred, uv, reference.xyz_m, ref_of, status, cfg)
     ids = [reference.ids[k] if k >= 0 else None for k in ref_of]
-    return Identification(ids, status, pred.exterior, rms, True, "")
+    return Identification(ids, status, pred.exterior, pred.rms_px, True, "")
 
 
-def _assign(uv, marker_ids, index, coded, uv_ref, visible, cfg):
-    """One round: verify coded ids against the projection, then gate the rest."""
+def _final_check(pred, uv, xyz, ref_of, status, cfg):
+    """The widened gates only search: every identified disc must also lie within the plain
+    gate of the final prediction, else it loses its id (a marker module or a fragment that
+    took the place of an undetected disc). Edits ref_of and status in place."""
+    for _ in range(2):
+        matched = np.flatnonzero(ref_of >= 0)
+        uv_ref, _ = pred.project(xyz[ref_of[matched]])
+        err = np.hypot(*(uv[matched] - uv_ref).T)
+        bad = err > cfg.match_gate * max(pred.rms_px, RMS_FLOOR_PX)
+        if not bad.any():
+            break
+        for i in matched[bad]:
+            ref_of[i] = -1
+            status[i] = "rejected: off the final prediction"
+        keep = matched[~bad]
+        pred = refine(pred, uv[keep], xyz[ref_of[keep]])
+    return pred
+
+
+def _assign(uv, marker_ids, index, coded, uv_ref, visible, gates):
+    """One round: verify coded ids against the prediction, then gate the rest by nearest
+    neighbour; `gates` (per reference point) in px."""
     n = len(uv)
     ref_of = np.full(n, -1)
     status = ["unmatched"] * n
+    rejected_id = "marker id rejected: does not fit the resection"
     coded_ref = np.array([index[str(marker_ids[i])] for i in coded], int)
     err = np.hypot(*(uv[coded] - uv_ref[coded_ref]).T)
-    ok = visible[coded_ref]
-    rms = max(float(np.sqrt(np.median(err[ok] ** 2) * 1.0)) if ok.any() else np.inf,
-              RMS_FLOOR_PX)
-    gate = cfg.match_gate * rms
-    for i, k, e, v in zip(coded, coded_ref, err, ok):
-        if v and e < gate:
+    for i, k, e in zip(coded, coded_ref, err):
+        if visible[k] and e < gates[k]:
             ref_of[i], status[i] = k, "coded"
         else:
-            status[i] = "marker id rejected: does not fit the resection"
+            status[i] = rejected_id
+    for i, m in enumerate(marker_ids):
+        if m is not None and str(m) not in index:
+            status[i] = "marker id not in reference"
     taken = set(ref_of[ref_of >= 0].tolist())
     free_refs = np.array([k for k in np.flatnonzero(visible) if k not in taken], int)
-    rest = np.array([i for i in range(n) if ref_of[i] < 0 and
-                     status[i] in ("unmatched", "marker id rejected: does not fit the resection")],
-                    int)
-    if len(free_refs) and len(rest):
-        d = np.hypot(*(uv[rest, None, :] - uv_ref[None, free_refs, :]).transpose(2, 0, 1))
-        order = np.argsort(d, axis=1)
-        d1 = d[np.arange(len(rest)), order[:, 0]]
-        d2 = d[np.arange(len(rest)), order[:, 1]] if d.shape[1] > 1 else np.full(len(rest), np.inf)
-        best = free_refs[order[:, 0]]
-        claim = (d1 < gate) & (d2 > gate + d1)
-        counts = np.bincount(best[claim], minlength=len(uv_ref))
-        for j, i in enumerate(rest):
-            if not claim[j]:
-                if d1[j] < gate:
-                    status[i] = "ambiguous: two reference points inside the gate"
-                continue
-            if counts[best[j]] > 1:
-                status[i] = "ambiguous: two discs claim one reference point"
-                continue
-            ref_of[i] = best[j]
-            status[i] = "matched"
-    return ref_of, status, rms
+    rest = np.array([i for i in range(n) if ref_of[i] < 0], int)
+    if not len(free_refs) or not len(rest):
+        return ref_of, status
+    d = np.hypot(*(uv[rest, None, :] - uv_ref[None, free_refs, :]).transpose(2, 0, 1))
+    order = np.argsort(d, axis=1)
+    rows = np.arange(len(rest))
+    d1 = d[rows, order[:, 0]]
+    d2 = d[rows, order[:, 1]] if d.shape[1] > 1 else np.full(len(rest), np.inf)
+    best = free_refs[order[:, 0]]
+    gate = gates[best]
+    inside = d1 < gate
+    # Refuse a pair when a second reference point could equally be the disc's.
+    claim = inside & (d2 > gate + d1)
+    counts = np.bincount(best[claim], minlength=len(uv_ref))
+    for j, i in enumerate(rest):
+        if claim[j] and counts[best[j]] == 1:
+            ref_of[i], status[i] = best[j], "matched"
+        elif claim[j]:
+            status[i] = "ambiguous: two discs claim one reference point"
+        elif inside[j]:
+            status[i] = "ambiguous: two reference points inside the gate"
+    return ref_of, status

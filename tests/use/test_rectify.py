@@ -176,3 +176,14 @@ def test_panorama_defaults_keep_the_axis_resolution(tmp_path):
     assert pano.shape[1] == round(300 * px_per_deg)
     # Rays imaged above or below the 24 mm high sensor (azimuth beyond ~100 deg): transparent.
     assert pano[..., 3].min() == 0 and pano[..., 3].max() == 255
+
+
+def test_cylindrical_view_keeps_lines_along_its_axis_vertical():
+    # A room corner parallel to the panorama's axis (camera +y) at azimuth 40 deg.
+    point = np.array([np.sin(np.radians(40.0)), 0.0, -np.cos(np.radians(40.0))])
+    edge = edge_image(CAMERA, point, np.array([0.0, 1.0, 0.0]))
+    view = PanoramaView("cylindrical", 500, 300, (-90, 90), (-50, 50), np.eye(3))
+    rows, cols = edge_crossings(apply_tables(edge, remap_tables(CAMERA, view)), 0.5)
+    assert len(rows) > 250
+    expected_u = (40.0 + 90.0) / 180.0 * 500 - 0.5
+    assert np.abs(cols - expected_u).max() < 0.05

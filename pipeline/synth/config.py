@@ -101,7 +101,8 @@ class RenderConfig:
     bit_depth: int = option(8, "8: sRGB-encoded, 16: linear", choices=(8, 16))
     format: str = option("png", "image file format", choices=("png", "tiff", "jpg"))
     jpeg_quality: int = option(95, "JPEG quality (format jpg)", min=1, max=100)
-    png_compression: int = option(6, "PNG compression level", min=0, max=9)
+    png_compression: int = option(3, "PNG compression level (noisy images gain little "
+                                  "from more)", min=0, max=9)
 
 
 @dataclass(frozen=True)

@@ -68,14 +68,20 @@ def _channel_rays(scene, index, uv, circle):
     alpha_green = np.arccos(np.clip(-ray[..., 2], -1.0, 1.0))
     radius = projection.radius(alpha_green, cam.params[0])  # reduced radius, c-independent
     rho = np.hypot(ray[..., 0], ray[..., 1])
-    azimuth = ray[..., :2] / np.where(rho > 0, rho, 1.0)[..., None]
+    safe = np.where(rho > 0, rho, 1.0)
     rotation = scene.stations[index].rotation
+    # World direction = R (sin a * azimuth, -cos a): the azimuth part is shared by channels.
+    across = (ray[..., 0] / safe)[..., None] * rotation[:, 0] + \
+        (ray[..., 1] / safe)[..., None] * rotation[:, 1]
     out = []
     for channel in CHANNELS:
-        alpha, reach = projection.incidence(radius, scene.camera(index, channel).params[0])
+        if channel == "green":
+            alpha, reach = alpha_green, ok
+        else:
+            alpha, reach = projection.incidence(radius, scene.camera(index, channel).params[0])
         valid = ok & reach & projection.valid_incidence(alpha)
-        local = np.concatenate([np.sin(alpha)[..., None] * azimuth, -np.cos(alpha)[..., None]], -1)
-        out.append((local @ rotation.T, valid, alpha))
+        directions = np.sin(alpha)[..., None] * across - np.cos(alpha)[..., None] * rotation[:, 2]
+        out.append((directions, valid, alpha))
     return out
 
 
@@ -86,15 +92,22 @@ def _central_difference(a):
     return np.stack([d_col, d_row], axis=-1)  # (h, w, k, 2)
 
 
-def _shading(scene, alpha, valid):
-    """Vignetting times image-circle coverage at the inner pixels."""
-    step = np.linalg.norm(_central_difference(alpha[..., None])[..., 0, :], axis=-1)
-    inner = alpha[1:-1, 1:-1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        coverage = np.clip((scene.fov_half_rad - inner) / step + 0.5, 0.0, 1.0)
-    coverage = np.where(valid[1:-1, 1:-1] & np.isfinite(coverage), coverage, 0.0)
+def _shading(scene, rays):
+    """Per channel: vignetting times image-circle coverage at the inner pixels.
+
+    The incidence step per pixel and the vignetting come from green; the channels differ by
+    2e-4 in scale, far below what either could show."""
+    _, valid_green, alpha_green = rays[1]
+    step = np.hypot(alpha_green[1:-1, 2:] - alpha_green[1:-1, :-2],
+                    alpha_green[2:, 1:-1] - alpha_green[:-2, 1:-1]) / 2.0
+    step = np.where(step > 0, step, np.inf)
     k = scene.config.render.vignetting
-    return coverage * np.cos(np.minimum(k * inner, np.pi / 2)) ** 4
+    vignetting = np.cos(np.minimum(k * alpha_green[1:-1, 1:-1], np.pi / 2)) ** 4
+    out = []
+    for _, valid, alpha in rays:
+        coverage = np.clip((scene.fov_half_rad - alpha[1:-1, 1:-1]) / step + 0.5, 0.0, 1.0)
+        out.append(np.where(valid[1:-1, 1:-1], coverage * vignetting, 0.0))
+    return out
 
 
 def _target_local(scene, j, origin, directions):
@@ -135,7 +148,7 @@ def _render_chunk(task):
     cols, rows = np.meshgrid(np.arange(c0 - 1, c1 + 1, dtype=float),
                              np.arange(r0 - 1, r1 + 1, dtype=float))
     rays = _channel_rays(scene, index, np.stack([cols, rows], -1), circle)
-    shading = [_shading(scene, alpha, valid) for _, valid, alpha in rays]
+    shading = _shading(scene, rays)
     wall = scene.config.room.reflectance
     radiance = np.stack([wall * s for s in shading], axis=-1)
     origin = scene.stations[index].position_m

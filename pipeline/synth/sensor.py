@@ -15,12 +15,16 @@ import numpy as np
 from pipeline.errors import ConfigError, InputError
 from pipeline.synth.texture import WHITE
 
+POISSON_EXACT_E = 100.0
 EXTENSIONS = {"png": ".png", "tiff": ".tif", "jpg": ".jpg"}
 
 
 def srgb_encode(linear):
     x = np.clip(linear, 0.0, 1.0)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+    high = np.asarray(1.055 * np.power(x, x.dtype.type(1 / 2.4)) - 0.055)
+    low = x <= 0.0031308
+    high[low] = 12.92 * x[low]
+    return high
 
 
 def srgb_decode(encoded):
@@ -36,19 +40,30 @@ def expose(radiance, render_cfg, rng):
         signal = cv2.GaussianBlur(signal, (0, 0), render_cfg.blur_sigma_px,
                                   borderType=cv2.BORDER_REFLECT)
     if render_cfg.noise:
-        well = render_cfg.full_well_e
-        electrons = rng.poisson(np.maximum(signal, 0.0) * well).astype(np.float32)
-        if render_cfg.read_noise_e > 0:
-            electrons += rng.normal(0.0, render_cfg.read_noise_e, signal.shape).astype(np.float32)
-        signal = electrons / np.float32(well)
-    return np.clip(signal, 0.0, 1.0)
+        well, read = np.float32(render_cfg.full_well_e), np.float32(render_cfg.read_noise_e)
+        electrons = np.maximum(signal, 0.0, out=signal)
+        electrons *= well
+        # Shot noise: exact Poisson below POISSON_EXACT_E electrons, its Gaussian limit above
+        # (the Poisson-Gaussian model), both drawn here so the seed fixes every value.
+        z = rng.standard_normal(signal.shape, dtype=np.float32)
+        low = (electrons > 0) & (electrons < POISSON_EXACT_E)  # zero stays zero
+        shot_low = rng.poisson(electrons[low]).astype(np.float32)
+        spread = electrons + read * read
+        np.sqrt(spread, out=spread)
+        spread *= z
+        electrons += spread  # in place: signal now holds the noisy electrons
+        electrons[low] = shot_low + read * z[low]
+        signal = electrons
+        signal /= well
+    return np.clip(signal, 0.0, 1.0, out=signal)
 
 
 def quantise(signal, bit_depth):
     """uint8 sRGB or uint16 linear."""
+    signal = np.asarray(signal, np.float32)
     if bit_depth == 8:
-        return np.rint(srgb_encode(signal) * 255.0).astype(np.uint8)
-    return np.rint(signal * 65535.0).astype(np.uint16)
+        return np.rint(srgb_encode(signal) * np.float32(255.0)).astype(np.uint8)
+    return np.rint(signal * np.float32(65535.0)).astype(np.uint16)
 
 
 def to_linear(image):

@@ -59,13 +59,13 @@ def s_transform(m, qpp, h_r, h_p, y_r, y_p, g_p):
     m (n_r, n_r) and qpp (P, 3, 3) are blocks of a generalised inverse Q of the normal
     matrix, y = Q G (y_r (n_r, 7), y_p (P, 3, 7)). Returns the same blocks of P Q P^T.
     """
-    gh = np.einsum("pia,pib->ab", g_p, h_p)
-    e = np.linalg.inv(gh)
+    flat_g, flat_h, flat_y = (x.reshape(-1, 7) for x in (g_p, h_p, y_p))
+    e = np.linalg.inv(flat_g.T @ flat_h)
     # T = (G^T H)^-1 G^T Q = E Y^T (Q is symmetric); C = E (Y^T G) E^T.
     t_r = e @ y_r.T
-    t_p = np.einsum("ab,pib->pai", e, y_p)
-    c = e @ np.einsum("pia,pib->ab", y_p, g_p) @ e.T
+    t_p = e @ np.swapaxes(y_p, 1, 2)  # (P, 7, 3)
+    c = e @ (flat_y.T @ flat_g) @ e.T
     m_inner = m - h_r @ t_r - t_r.T @ h_r.T + h_r @ c @ h_r.T
-    ht = np.einsum("pia,paj->pij", h_p, t_p)
-    q_inner = qpp - ht - np.swapaxes(ht, 1, 2) + np.einsum("pia,ab,pjb->pij", h_p, c, h_p)
+    ht = h_p @ t_p
+    q_inner = qpp - ht - np.swapaxes(ht, 1, 2) + (h_p @ c) @ np.swapaxes(h_p, 1, 2)
     return 0.5 * (m_inner + m_inner.T), q_inner

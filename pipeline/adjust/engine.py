@@ -1,6 +1,7 @@
 """adjust(): spatial resection or self-calibrating bundle adjustment with data snooping."""
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from pipeline.adjust.prepare import min_points, prepare
 from pipeline.adjust.problem import subset_layout
@@ -20,6 +21,14 @@ def _start(initial):
 
 
 def adjust(observations, reference, camera, settings, initial=None):
+    """See _adjust; BLAS runs single-threaded: the dense systems here are small, and
+    multi-threaded OpenBLAS on busy cores spins (one 370 x 370 Cholesky measured 1 s instead
+    of 1 ms)."""
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _adjust(observations, reference, camera, settings, initial)
+
+
+def _adjust(observations, reference, camera, settings, initial=None):
     """Adjust io.Observations against an io.Reference with config.CameraConfig `camera` and
     config.AdjustmentConfig `settings`; `initial` optionally gives start values (a dict as in
     _start, or an earlier AdjustmentResult). Returns an AdjustmentResult.

@@ -42,7 +42,7 @@ def _px(values_mm, pixel_size_mm, axis):
 def camera_points(points_obj, rotation, centre):
     """x = R^T (X - X0) for matching leading axes."""
     d = np.asarray(points_obj, dtype=float) - centre
-    return np.einsum("...ji,...j->...i", rotation, d)
+    return (d[..., None, :] @ rotation)[..., 0, :]
 
 
 def project_px(model, sensor, points_obj, rotation, centre, params):

@@ -12,10 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.adjust.geometry import linearise, project_px, rotation_from_vector
-from pipeline.camera import angles_from_matrix, rotation_matrix
+from pipeline.adjust.geometry import linearise, rotation_from_vector
+from pipeline.camera import angles_from_matrix, project, rotation_matrix
 
 BATCH = 64
+SCORED = 200
 
 
 @dataclass(frozen=True)
@@ -101,11 +102,11 @@ def _absolute_orientation(cam, obj):
 
 
 def _errors(camera, uv, points, rotation, centre):
-    """Pixel reprojection errors (..., N), inf where the model cannot image the point."""
-    sensor = (camera.width_px, camera.height_px, camera.pixel_size_mm)
-    uv_hat, valid = project_px(camera.model, sensor, points, rotation[..., None, :, :],
-                               centre[..., None, :], camera.params)
-    err = np.linalg.norm(uv_hat - uv, axis=-1)
+    """Pixel reprojection errors (K, N) of N points under K poses (rotation (K, 3, 3),
+    centre (K, 3)); inf where the model cannot image the point."""
+    p_cam = (points[None] - centre[:, None]) @ rotation  # x^T = (X - X0)^T R, (K, N, 3)
+    xy, valid = project(camera.model, p_cam, camera.params)
+    err = np.linalg.norm(camera.mm_to_px(xy) - uv, axis=-1)
     return np.where(valid, err, np.inf)
 
 
@@ -135,6 +136,9 @@ def robust_resection(uv_px, points_obj_m, camera, rng=None, threshold_px=10.0, m
     usable = np.flatnonzero(finite & valid)
     if len(usable) < 4:
         return _failed(n, f"only {len(usable)} usable points; a resection needs at least 4")
+    # Candidates are scored on at most SCORED points: enough to rank poses, and the cost of
+    # scoring stays independent of the image's point count.
+    score = usable if len(usable) <= SCORED else rng.choice(usable, SCORED, replace=False)
     best_cost, best, needed, trials = np.inf, None, max_trials, 0
     while trials < min(needed, max_trials):
         count = min(BATCH, max_trials - trials)
@@ -144,7 +148,7 @@ def robust_resection(uv_px, points_obj_m, camera, rng=None, threshold_px=10.0, m
         if not ok.any():
             continue
         rot, centre = rot[ok], centre[ok]
-        err = _errors(camera, uv, points, rot, centre)[:, usable]
+        err = _errors(camera, uv[score], points[score], rot, centre)
         cost = np.minimum(err**2, threshold_px**2).sum(1)
         k = int(np.argmin(cost))
         if cost[k] < best_cost:
@@ -155,7 +159,8 @@ def robust_resection(uv_px, points_obj_m, camera, rng=None, threshold_px=10.0, m
     if best is None:
         return _failed(n, "no pose from minimal sets: the points are collinear or coincident")
     inliers = np.zeros(n, bool)
-    inliers[usable] = _errors(camera, uv, points, *best)[usable] < threshold_px
+    inliers[usable] = _errors(camera, uv, points, best[0][None], best[1][None])[0, usable] \
+        < threshold_px
     if inliers.sum() < 4:
         return _failed(n, f"only {int(inliers.sum())} points within {threshold_px} px of the "
                           "best pose; check the identities or raise threshold_px")
@@ -165,7 +170,7 @@ def robust_resection(uv_px, points_obj_m, camera, rng=None, threshold_px=10.0, m
         if not refined.ok:
             return _failed(n, refined.message)
         estimate = refined.exterior
-        err = _errors(camera, uv, points, refined.rotation, estimate[:3])
+        err = _errors(camera, uv, points, refined.rotation[None], estimate[None, :3])[0]
         new = finite & valid & (err < threshold_px)
         if new.sum() < 4 or np.array_equal(new, inliers):
             break

@@ -52,6 +52,11 @@ def linearise(layout, state):
     return Linearisation(residual, valid, jr, jp, residual * w, prior_w, prior_lw)
 
 
+def matvec(a, b):
+    """a (n, i, j) times b (n, j) or (n, j, m), batched (matmul: much faster than einsum)."""
+    return (a @ b[..., None])[..., 0] if b.ndim == 2 else a @ b
+
+
 def scatter_points(values, layout):
     out = np.zeros((layout.n_points,) + values.shape[1:])
     np.add.at(out, layout.obs_point, values)
@@ -64,6 +69,16 @@ def scatter_reduced(values, layout):
     out = np.zeros((layout.n_reduced,) + values.shape[2:])
     np.add.at(out, layout.cols, per_image)
     return out
+
+
+def pair_blocks(layout):
+    """Index arrays (n_pairs, 6 + k, 6 + k) of the rows and columns of each image pair's
+    block (a, b) in the reduced system."""
+    a = np.array([p[0] for p in layout.pairs])
+    b = np.array([p[1] for p in layout.pairs])
+    cols = layout.cols
+    rows = np.broadcast_to(cols[a][:, :, None], (len(a),) + (cols.shape[1],) * 2)
+    return rows, np.broadcast_to(cols[b][:, None, :], rows.shape)
 
 
 def gather_reduced(x, layout):
@@ -83,14 +98,15 @@ class Normals:
             s, e = layout.starts[a], layout.starts[a + 1]
             j = lin.jr[s:e].reshape(-1, k)
             self.nrr[np.ix_(cols[a], cols[a])] += j.T @ j
-        self.br = scatter_reduced(np.einsum("nik,ni->nk", lin.jr, lin.lw), layout)
-        npp = scatter_points(np.einsum("nij,nik->njk", lin.jp, lin.jp), layout)
+        jr_t, jp_t = np.swapaxes(lin.jr, 1, 2), np.swapaxes(lin.jp, 1, 2)
+        self.br = scatter_reduced(matvec(jr_t, lin.lw), layout)
+        npp = scatter_points(jp_t @ lin.jp, layout)
         npp[:, [0, 1, 2], [0, 1, 2]] += lin.prior_w**2
         npp[~layout.point_free] = np.eye(3)  # fixed points: placeholders, never used
         self.npp = npp
-        self.bp = scatter_points(np.einsum("nij,ni->nj", lin.jp, lin.lw), layout)
+        self.bp = scatter_points(matvec(jp_t, lin.lw), layout)
         self.bp += lin.prior_w * lin.prior_lw
-        self.w = np.einsum("nik,nij->nkj", lin.jr, lin.jp)  # N_rp per observation (N, k, 3)
+        self.wt = jp_t @ lin.jr  # N_pr per observation (N, 3, k)
 
     def diagonal(self):
         """Diagonals of N_rr and N_pp (P, 3): the step scale of the convergence test."""
@@ -102,16 +118,19 @@ class Normals:
         npp = self.npp.copy()
         npp[:, [0, 1, 2], [0, 1, 2]] *= 1.0 + damping
         ninv = np.linalg.inv(npp)
-        v = self.w @ ninv[layout.obs_point]
+        vt = ninv[layout.obs_point] @ self.wt  # (N_pp^-1 N_pr) per observation (N, 3, k)
         s = self.nrr + damping * np.diag(np.diag(self.nrr))
-        cols = layout.cols
-        for a, b, ia, ib in layout.pairs:
-            block = (np.swapaxes(v[ia], 0, 1).reshape(v.shape[1], -1)
-                     @ np.swapaxes(self.w[ib], 0, 1).reshape(v.shape[1], -1).T)
-            s[np.ix_(cols[a], cols[b])] -= block
-            if a != b:
-                s[np.ix_(cols[b], cols[a])] -= block.T
-        return Reduced(self, 0.5 * (s + s.T), ninv, v)
+        pairs = layout.pairs
+        if pairs:
+            k = vt.shape[2]
+            # (N, 3, k) rows: each pair's gather is one contiguous (3m, k) matrix.
+            blocks = np.stack([vt[ia].reshape(-1, k).T @ self.wt[ib].reshape(-1, k)
+                               for _, _, ia, ib in pairs])
+            rows, cols = pair_blocks(layout)
+            np.subtract.at(s, (rows, cols), blocks)
+            off = np.array([a != b for a, b, _, _ in pairs])
+            np.subtract.at(s, (cols[off], rows[off]), blocks[off])  # the (b, a) blocks
+        return Reduced(self, 0.5 * (s + s.T), ninv, vt)
 
 
 @dataclass
@@ -119,20 +138,19 @@ class Reduced:
     normals: Normals
     s: np.ndarray      # (n_r, n_r) Schur complement
     ninv: np.ndarray   # (P, 3, 3) inverse (damped) point blocks
-    v: np.ndarray      # (N, 6 + k, 3) N_rp N_pp^-1 per observation
+    vt: np.ndarray     # (N, 3, 6 + k) N_pp^-1 N_pr per observation
 
     def reduce_rhs(self, b_r, b_p):
         """b_r - N_rp N_pp^-1 b_p for (n_r, ...) and (P, 3, ...) right-hand sides."""
         layout = self.normals.layout
-        vb = np.einsum("nkj,nj...->nk...", self.v, b_p[layout.obs_point])
+        vb = matvec(np.swapaxes(self.vt, 1, 2), b_p[layout.obs_point])
         return b_r - scatter_reduced(vb, layout)
 
     def back_substitute(self, x_r, b_p):
         """N_pp^-1 (b_p - N_pr x_r)."""
         layout = self.normals.layout
-        wx = np.einsum("nkj,nk...->nj...", self.normals.w, gather_reduced(x_r, layout))
-        rhs = b_p - scatter_points(wx, layout)
-        return np.einsum("pij,pj...->pi...", self.ninv, rhs)
+        wx = matvec(self.normals.wt, gather_reduced(x_r, layout))
+        return matvec(self.ninv, b_p - scatter_points(wx, layout))
 
     def factor(self, null_space=None):
         """Factorise S, equilibrated; with `null_space` (n_r, d) the datum defect is filled
@@ -145,18 +163,24 @@ class Reduced:
         return x_r, self.back_substitute(x_r, self.normals.bp)
 
 
+def equilibrated(s, null_space=None):
+    """(D S D (+ span of D^-1 null_space), d) with D = diag(S)^-1/2: unit diagonal, so one
+    pivot threshold fits unknowns of any unit."""
+    diag = np.diag(s).copy()
+    diag[diag <= 0] = 1.0
+    d = 1.0 / np.sqrt(diag)
+    scaled = s * d[:, None] * d[None, :]
+    if null_space is not None:
+        q, _ = np.linalg.qr(null_space / d[:, None])
+        scaled = scaled + q @ q.T
+    return scaled, d
+
+
 class Factor:
-    """Cholesky factor of D S D (+ the null-space span), D = diag(S)^-1/2."""
+    """Cholesky factor of the equilibrated S (see `equilibrated`)."""
 
     def __init__(self, s, null_space=None):
-        diag = np.diag(s).copy()
-        diag[diag <= 0] = 1.0
-        self.d = 1.0 / np.sqrt(diag)
-        scaled = s * self.d[:, None] * self.d[None, :]
-        if null_space is not None:
-            q, _ = np.linalg.qr(null_space / self.d[:, None])
-            scaled = scaled + q @ q.T
-        self.scaled = scaled
+        scaled, self.d = equilibrated(s, null_space)
         self.cho = scipy.linalg.cho_factor(scaled, lower=True, check_finite=False)
         if not np.isfinite(self.cho[0]).all():
             raise np.linalg.LinAlgError("factor is not finite")
@@ -168,7 +192,6 @@ class Factor:
     def inverse(self):
         return self.solve(np.eye(len(self.d)))
 
-    def smallest_direction(self):
-        """Smallest eigenvalue of the equilibrated matrix and its eigenvector (unit-free)."""
-        values, vectors = np.linalg.eigh(self.scaled)
-        return values[0], vectors[:, 0]
+    def smallest_pivot(self):
+        """min L_ii^2: an upper bound of the smallest eigenvalue, ~0 when S is singular."""
+        return float(np.min(np.diag(self.cho[0]) ** 2))

@@ -137,6 +137,7 @@ def hall_block(rng, n_images=60, n_points=25000, n_observations=90000, noise_px=
     pt = np.array([int(i[1:]) for i in obs.ids])
     # Keep two random rays of every point, then fill up to n_observations at random.
     order = rng.permutation(len(pt))
+    order = order[np.argsort(pt[order], kind="stable")]  # grouped by point, random within
     first = np.zeros(len(pt), bool)
     _, idx, counts = np.unique(pt[order], return_index=True, return_counts=True)
     keep2 = idx[counts >= 2]

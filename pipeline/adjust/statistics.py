@@ -13,6 +13,7 @@ import numpy as np
 
 from pipeline.adjust.datum import constraint_rhs, null_space, s_transform
 from pipeline.adjust.geometry import similarity_transform
+from pipeline.adjust.normal import equilibrated, pair_blocks
 from pipeline.errors import ConvergenceError
 
 
@@ -43,33 +44,36 @@ def _weak_parameters(layout, vector):
 
 def _point_blocks(layout, reduced, m):
     """Q_pp diagonal blocks (P, 3, 3) and Q_rp blocks per observation (N, 6 + k, 3)."""
-    v, cols = reduced.v, layout.cols
+    vt = reduced.vt
     qpp = reduced.ninv.copy()
-    qrp = np.zeros_like(v)
+    qrp = np.zeros(vt.shape[:1] + vt.shape[:0:-1])  # (N, 6 + k, 3)
     pt = layout.obs_point
-    for a, b, ia, ib in layout.pairs:
-        m_ab = m[np.ix_(cols[a], cols[b])]
-        mv_b = np.einsum("kl,mlj->mkj", m_ab, v[ib])
+    rows, cols_b = pair_blocks(layout) if layout.pairs else (None, None)
+    for n, (a, b, ia, ib) in enumerate(layout.pairs):
+        m_ab = m[rows[n], cols_b[n]]
+        vt_a, vt_b = vt[ia], vt[ib]
+        mv_b = m_ab @ np.swapaxes(vt_b, 1, 2)
         qrp[ia] -= mv_b
-        qpp[pt[ia]] += np.einsum("mka,mkb->mab", v[ia], mv_b)
+        qpp[pt[ia]] += vt_a @ mv_b
         if a != b:
-            mv_a = np.einsum("lk,mlj->mkj", m_ab, v[ia])
+            mv_a = m_ab.T @ np.swapaxes(vt_a, 1, 2)
             qrp[ib] -= mv_a
-            qpp[pt[ib]] += np.einsum("mka,mkb->mab", v[ib], mv_a)
+            qpp[pt[ib]] += vt_b @ mv_a
     qpp[~layout.point_free] = 0.0
     return qpp, qrp
 
 
 def _residual_cofactors(layout, lin, m, qrp, qpp):
     jr, jp = lin.jr, lin.jp
+    jp_t = np.swapaxes(jp, 1, 2)
     aqa = np.empty((len(jr), 2, 2))
     for a in range(layout.n_images):
         s, e = layout.starts[a], layout.starts[a + 1]
         m_aa = m[np.ix_(layout.cols[a], layout.cols[a])]
-        aqa[s:e] = np.einsum("nik,kl,njl->nij", jr[s:e], m_aa, jr[s:e])
-    cross = np.einsum("nik,nkc,njc->nij", jr, qrp, jp)
+        aqa[s:e] = (jr[s:e] @ m_aa) @ np.swapaxes(jr[s:e], 1, 2)
+    cross = jr @ (qrp @ jp_t)
     aqa += cross + np.swapaxes(cross, 1, 2)
-    aqa += np.einsum("nic,ncd,njd->nij", jp, qpp[layout.obs_point], jp)
+    aqa += jp @ (qpp[layout.obs_point] @ jp_t)
     return 1.0 - np.einsum("nii->ni", aqa)
 
 
@@ -80,10 +84,11 @@ def covariance(layout, state, lin, normals):
     h_r, h_p = null_space(layout, state) if free else (None, None)
     try:
         factor = reduced.factor(h_r)
-        smallest, vector = factor.smallest_direction()
+        singular = factor.smallest_pivot() < 1e-12
     except np.linalg.LinAlgError:
-        smallest, vector = 0.0, np.linalg.eigh(reduced.s)[1][:, 0]
-    if smallest < 1e-13:
+        singular = True
+    if singular:
+        vector = np.linalg.eigh(equilibrated(reduced.s, h_r)[0])[1][:, 0]
         raise ConvergenceError(f"geometry too weak: {_weak_parameters(layout, vector)} cannot "
                                "be determined; fix parameters or add images or points")
     m = factor.inverse()

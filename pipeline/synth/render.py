@@ -60,29 +60,35 @@ def _unproject(cam, uv, circle):
     return ray, ok
 
 
-def _channel_rays(scene, index, uv, circle):
-    """Per channel: world ray directions (..., 3), validity and incidence (rad)."""
-    cam = scene.camera(index)
-    projection = get_projection(cam.model)
-    ray, ok = _unproject(cam, uv, circle)
-    alpha_green = np.arccos(np.clip(-ray[..., 2], -1.0, 1.0))
-    radius = projection.radius(alpha_green, cam.params[0])  # reduced radius, c-independent
-    rho = np.hypot(ray[..., 0], ray[..., 1])
-    safe = np.where(rho > 0, rho, 1.0)
-    rotation = scene.stations[index].rotation
-    # World direction = R (sin a * azimuth, -cos a): the azimuth part is shared by channels.
-    across = (ray[..., 0] / safe)[..., None] * rotation[:, 0] + \
-        (ray[..., 1] / safe)[..., None] * rotation[:, 1]
-    out = []
-    for channel in CHANNELS:
-        if channel == "green":
-            alpha, reach = alpha_green, ok
-        else:
-            alpha, reach = projection.incidence(radius, scene.camera(index, channel).params[0])
-        valid = ok & reach & projection.valid_incidence(alpha)
-        directions = np.sin(alpha)[..., None] * across - np.cos(alpha)[..., None] * rotation[:, 2]
-        out.append((directions, valid, alpha))
-    return out
+class _RayGrid:
+    """Rays of a padded pixel grid: per channel incidence and validity, and the azimuth
+    shared by all channels. World directions are formed only where asked (target boxes)."""
+
+    def __init__(self, scene, index, uv, circle):
+        cam = scene.camera(index)
+        projection = get_projection(cam.model)
+        ray, ok = _unproject(cam, uv, circle)
+        alpha_green = np.arccos(np.clip(-ray[..., 2], -1.0, 1.0))
+        radius = projection.radius(alpha_green, cam.params[0])  # reduced radius: c-free
+        rho = np.hypot(ray[..., 0], ray[..., 1])
+        safe = np.where(rho > 0, rho, 1.0)
+        self.azimuth = ray[..., :2] / safe[..., None]
+        self.rotation = scene.stations[index].rotation
+        self.alpha, self.valid = [], []
+        for channel in CHANNELS:
+            if channel == "green":
+                alpha, reach = alpha_green, ok
+            else:
+                alpha, reach = projection.incidence(radius, scene.camera(index, channel).params[0])
+            self.alpha.append(alpha)
+            self.valid.append(ok & reach & projection.valid_incidence(alpha))
+
+    def directions(self, channel_index, region):
+        """World ray directions (..., 3) of the grid slice `region` in one channel."""
+        alpha = self.alpha[channel_index][region]
+        local = np.concatenate([np.sin(alpha)[..., None] * self.azimuth[region],
+                                -np.cos(alpha)[..., None]], axis=-1)
+        return local @ self.rotation.T
 
 
 def _central_difference(a):
@@ -97,14 +103,14 @@ def _shading(scene, rays):
 
     The incidence step per pixel and the vignetting come from green; the channels differ by
     2e-4 in scale, far below what either could show."""
-    _, valid_green, alpha_green = rays[1]
+    alpha_green = rays.alpha[1]
     step = np.hypot(alpha_green[1:-1, 2:] - alpha_green[1:-1, :-2],
                     alpha_green[2:, 1:-1] - alpha_green[:-2, 1:-1]) / 2.0
     step = np.where(step > 0, step, np.inf)
     k = scene.config.render.vignetting
     vignetting = np.cos(np.minimum(k * alpha_green[1:-1, 1:-1], np.pi / 2)) ** 4
     out = []
-    for _, valid, alpha in rays:
+    for valid, alpha in zip(rays.valid, rays.alpha):
         coverage = np.clip((scene.fov_half_rad - alpha[1:-1, 1:-1]) / step + 0.5, 0.0, 1.0)
         out.append(np.where(valid[1:-1, 1:-1], coverage * vignetting, 0.0))
     return out
@@ -128,8 +134,8 @@ def _paint_target(scene, j, origin, rays, radiance, shading, rows, cols):
     bits = texture.bits(t.marker_id[j]) if t.coded[j] else None
     u_half, v_min, v_max = texture.extent(bool(t.coded[j]))
     padded = (slice(rows.start, rows.stop + 2), slice(cols.start, cols.stop + 2))
-    for ch, (directions, _, _) in enumerate(rays):
-        uv = _target_local(scene, j, origin, directions[padded])
+    for ch in range(len(CHANNELS)):
+        uv = _target_local(scene, j, origin, rays.directions(ch, padded))
         jac = _central_difference(uv)
         inner = uv[1:-1, 1:-1]
         reach = 0.5 * np.abs(jac).sum(axis=(-2, -1)) + 1e-9
@@ -147,7 +153,7 @@ def _render_chunk(task):
     scene = _SCENE
     cols, rows = np.meshgrid(np.arange(c0 - 1, c1 + 1, dtype=float),
                              np.arange(r0 - 1, r1 + 1, dtype=float))
-    rays = _channel_rays(scene, index, np.stack([cols, rows], -1), circle)
+    rays = _RayGrid(scene, index, np.stack([cols, rows], -1), circle)
     shading = _shading(scene, rays)
     wall = scene.config.room.reflectance
     radiance = np.stack([wall * s for s in shading], axis=-1)

@@ -23,8 +23,6 @@ from pipeline.synth.scene import build_scene
 from pipeline.synth.sensor import expose, image_path, quantise, write_image
 from pipeline.synth.truth import camera_truth, truth_observations
 
-# Only the SPEC keys, so later detector options keep their own defaults.
-SPEC_TARGET_KEYS = ("dictionary", "dot_diameter_m", "marker_side", "marker_offset", "polarity")
 EXTRA_COLUMNS = ("incidence_deg", "diameter_px", "minor_px")
 
 
@@ -50,7 +48,7 @@ def run_config(scene):
         "camera": {"width_px": cfg.camera.width_px, "height_px": cfg.camera.height_px,
                    "pixel_size_mm": cfg.camera.pixel_size_mm, "model": cfg.camera.model,
                    "c_mm": nominal_c},
-        "targets": {k: getattr(cfg.targets, k) for k in SPEC_TARGET_KEYS},
+        "targets": to_dict(cfg.targets),
         "input": {"images": "images", "reference": "reference.csv"},
         "adjustment": {"mode": "bundle",
                        "interior": "per_image_io" if cfg.camera.drift else "common"},

@@ -57,6 +57,21 @@ class TruthCameraConfig:
 
 
 @dataclass(frozen=True)
+class TargetDesignConfig:
+    """The printed targets (SPEC section 3); the SPEC keys of the run config's `targets`."""
+
+    dictionary: str = option(TargetsConfig.dictionary, "cv2.aruco predefined dictionary")
+    dot_diameter_m: float = option(TargetsConfig.dot_diameter_m, "disc diameter d",
+                                   min=1e-4, unit="m")
+    marker_side: float = option(TargetsConfig.marker_side, "ArUco marker side incl. border",
+                                min=0.5, unit="d")
+    marker_offset: float = option(TargetsConfig.marker_offset, "marker centre below the disc "
+                                  "centre", min=0.0, unit="d")
+    polarity: str = option(TargetsConfig.polarity, "bright discs on black squares, or dark "
+                           "discs on white squares", choices=("bright", "dark"))
+
+
+@dataclass(frozen=True)
 class LayoutConfig:
     n_targets: int = option(141, "number of targets", min=1, max=2000)
     ring_step_deg: float = option(5.0, "incidence step between rings seen from the central "
@@ -111,7 +126,7 @@ class SynthConfig:
     jobs: int = option(0, "render processes (0: one per core)", min=0)
     room: RoomConfig = field(default_factory=RoomConfig)
     camera: TruthCameraConfig = field(default_factory=TruthCameraConfig)
-    targets: TargetsConfig = field(default_factory=TargetsConfig)
+    targets: TargetDesignConfig = field(default_factory=TargetDesignConfig)
     layout: LayoutConfig = field(default_factory=LayoutConfig)
     stations: StationsConfig = field(default_factory=StationsConfig)
     render: RenderConfig = field(default_factory=RenderConfig)

@@ -131,3 +131,15 @@ def test_bit_depths_and_formats_agree(tmp_path):
         linear[fmt] = to_linear(back)
     assert np.abs(linear["png"] - linear["tiff"]).max() < 0.01
     assert np.abs(linear["jpg"] - linear["tiff"]).mean() < 0.01
+
+
+def test_noise_is_poisson_gaussian():
+    from pipeline.synth.sensor import expose
+
+    cfg = synth_config({"render": {"blur_sigma_px": 0.0, "full_well_e": 10000.0,
+                                   "read_noise_e": 20.0, "exposure": 0.9}})
+    for level in (0.5, 0.004):  # 5000 e- (Gaussian limit) and 40 e- (exact Poisson)
+        flat = np.full((200, 200, 3), level, np.float32)  # exposure 0.9 / white 0.9 = 1
+        signal = expose(flat, cfg.render, np.random.default_rng(5)).astype(float) * 1e4
+        assert abs(signal.mean() - level * 1e4) < 0.5 + 0.01 * level * 1e4
+        assert signal.std() == pytest.approx(np.sqrt(level * 1e4 + 400.0), rel=0.03)

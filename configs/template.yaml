@@ -41,6 +41,8 @@ adjustment:
   outlier_rejection: true  # Baarda data snooping
   critical_value: 3.29  # data snooping threshold on normalised residuals
   max_iterations: 50  # Levenberg-Marquardt iteration limit
+  tolerance: 1.0e-06  # convergence: largest step of any unknown in units of the precision the observations give it
+  snooping_rounds: 50  # data snooping: most remove-and-re-solve rounds
 
 output:
   dir: out  # output folder (the --out option overrides it); relative to this file

@@ -21,7 +21,8 @@ def test_help_lists_every_spec_subcommand():
 
 def test_parser_accepts_the_spec_forms():
     parser = build_parser()
-    assert parser.parse_args(["run", "a.yaml", "b.yaml", "--out", "d"]).configs == ["a.yaml", "b.yaml"]
+    args = parser.parse_args(["run", "a.yaml", "b.yaml", "--out", "d"])
+    assert args.configs == ["a.yaml", "b.yaml"]
     args = parser.parse_args(["export", "r.json", "--to", "opencv-fisheye", "--out", "k.yaml"])
     assert (args.format, args.out) == ("opencv-fisheye", "k.yaml")
     assert parser.parse_args(["adjust", "c.yaml", "--debug"]).debug

@@ -1,7 +1,9 @@
 """The paper's validation: every model x parameter set for resection and bundle (Tables 1-6).
 
 One adjustment per (adjustment, model, parameter set); a failure is a row marked not
-converged, never an abort. Central perspective sees only points under 90 degrees: its
+converged, never an abort. All of them see the same observations: data snooping is off here
+(a deficient model would otherwise discard the very residuals that show its deficiency);
+gross errors are removed beforehand by the run's own adjustment (`without_outliers`). Central perspective sees only points under 90 degrees: its
 observations are filtered by the incidence angles of a fisheye bundle of the same block.
 """
 
@@ -24,6 +26,8 @@ PARAMETER_SETS = {
     "+B": ("c", "x0", "y0", "A1", "A2", "A3", "B1", "B2"),
     "+C": ("c", "x0", "y0", "A1", "A2", "A3", "B1", "B2", "C1", "C2"),
 }
+# Deficient models (orthographic and perspective without A) need ~100 LM iterations.
+MIN_ITERATIONS = 300
 ADJUSTMENTS = {  # name: (mode, interior)
     "resection": ("resection", "common"),
     "bundle": ("bundle", "common"),
@@ -67,6 +71,13 @@ def below_90_degrees(observations, results):
     return keep
 
 
+def without_outliers(observations, results):
+    """The observations less those a results dict lists as removed by data snooping."""
+    removed = {(o["image"], o["id"]) for o in results.get("outliers", [])}
+    keep = [(img, pid) not in removed for img, pid in zip(observations.images, observations.ids)]
+    return observations.subset(np.array(keep, dtype=bool))
+
+
 def _single_image(observations, image):
     images = observations.image_names()
     if not images:
@@ -96,7 +107,9 @@ def run_comparison(observations, reference, camera_cfg, adjustment_cfg, adjust,
         if model == "perspective" and reference_result is not None:
             obs = obs.subset(below_90_degrees(obs, reference_result))
         settings = dataclasses.replace(adjustment_cfg, mode=mode, interior=interior,
-                                       parameters=PARAMETER_SETS[pset],
+                                       parameters=PARAMETER_SETS[pset], outlier_rejection=False,
+                                       max_iterations=max(adjustment_cfg.max_iterations,
+                                                          MIN_ITERATIONS),
                                        datum="control" if mode == "resection"
                                        else adjustment_cfg.datum)
         camera = dataclasses.replace(camera_cfg, model=model)

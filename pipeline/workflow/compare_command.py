@@ -2,6 +2,7 @@
 
 from pipeline import config
 from pipeline.workflow import stages
+from pipeline.workflow.compare import without_outliers
 from pipeline.workflow.compare_output import write_comparison
 from pipeline.workflow.run import adjust_to_json, output_dir
 
@@ -12,6 +13,9 @@ def main(args):
     out_dir.mkdir(parents=True, exist_ok=True)
     reference = stages.read_reference(cfg)
     measured = stages.measure(cfg, out_dir)
-    write_comparison(cfg, measured.observations, reference, out_dir, adjust_to_json)
+    # The configured adjustment first, to find gross errors once for all comparison runs.
+    results = adjust_to_json(measured.observations, reference, cfg.camera, cfg.adjustment)
+    write_comparison(cfg, without_outliers(measured.observations, results), reference, out_dir,
+                     adjust_to_json)
     print(f"comparison: {out_dir / 'comparison.csv'}")
     return 0

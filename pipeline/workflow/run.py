@@ -14,6 +14,7 @@ from pipeline import config, io
 from pipeline.errors import PipelineError
 from pipeline.report.html import write_report
 from pipeline.workflow import stages
+from pipeline.workflow.compare import without_outliers
 from pipeline.workflow.compare_output import write_comparison
 
 log = logging.getLogger("pipeline")
@@ -101,7 +102,8 @@ def _run(cfg, out_dir, force, summary, compare):
              "converged" if results["converged"] else "NOT converged")
     comparison_rows = comparison_results = None
     if compare:
-        outcome = write_comparison(cfg, obs, reference, out_dir, adjust_to_json)
+        outcome = write_comparison(cfg, without_outliers(obs, results), reference, out_dir,
+                                   adjust_to_json)
         comparison_rows = outcome.rows
         comparison_results = {m: r for (a, m, p), r in outcome.results.items()
                               if a == "bundle" and p == "+A"}

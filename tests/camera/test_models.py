@@ -13,6 +13,7 @@ from pipeline.camera import (
     project_object,
     project_object_with_jacobians,
     project_with_jacobians,
+    rotation_matrix,
     unproject,
 )
 
@@ -105,7 +106,8 @@ def test_projection_centre_is_flagged():
 
 
 def test_unreachable_radius_is_flagged():
-    rays, valid = unproject("equisolid", np.array([[20.0, 0.0], [1.0, 0.0]]), parameter_vector(c=8.0))
+    xy = np.array([[20.0, 0.0], [1.0, 0.0]])
+    rays, valid = unproject("equisolid", xy, parameter_vector(c=8.0))
     assert valid.tolist() == [False, True]
 
 
@@ -151,9 +153,10 @@ def test_collinearity_jacobians_match_central_differences(model):
     rng = np.random.default_rng(3)
     exterior = np.array([0.3, -0.2, 1.4, np.pi - 0.2, 0.15, 0.7])
     directions = ray(rng.uniform(0, MAX_DEG[model] - 5, 40), rng.uniform(0, 360, 40))
-    from pipeline.camera import rotation_matrix
-    points = exterior[:3] + rng.uniform(1, 3, (40, 1)) * (directions @ rotation_matrix(exterior[3:]).T)
-    xy, valid, _, dq_dext, dq_dpoint = project_object_with_jacobians(model, points, exterior, PARAMS)
+    distance = rng.uniform(1, 3, (40, 1))
+    points = exterior[:3] + distance * (directions @ rotation_matrix(exterior[3:]).T)
+    _, valid, _, dq_dext, dq_dpoint = project_object_with_jacobians(model, points, exterior,
+                                                                     PARAMS)
     assert valid.all()
     ext = np.broadcast_to(exterior, (40, 6)).copy()
     num_ext = _numeric(lambda e: project_object(model, points, e, PARAMS)[0], ext, 1e-4)

@@ -4,10 +4,10 @@ degradations of real photographs (JPEG q50, sharpening, uneven light, glare, occ
 import cv2
 import numpy as np
 import pytest
-from disc_render import homography, render
 
 from pipeline.config import TargetsConfig
 from pipeline.detect.detector import detect
+from tests.detect.disc_render import homography, render
 
 CFG = TargetsConfig()
 

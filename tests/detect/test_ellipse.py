@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
-from disc_render import homography, render
 
 from pipeline.detect.candidates import signal
 from pipeline.detect.ellipse import fit_disc
 from pipeline.detect.imageio import from_array
+from tests.detect.disc_render import homography, render
 
 
 def disc_case(rng, diameter_px, tilt_deg, polarity="bright", noise=0.005, perspective=0.0,

@@ -1,8 +1,6 @@
 """Cameras load from results.json, a synth block's truth/camera.json and our camera file."""
 
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,9 +8,7 @@ import pytest
 from pipeline.camera import gon_to_rad
 from pipeline.errors import InputError
 from pipeline.use.camera_file import load_camera, load_cameras
-
-sys.path.insert(0, str(Path(__file__).parent))
-from scenes import fisheye_camera, results_dict, write_results  # noqa: E402
+from tests.use.scenes import fisheye_camera, results_dict, write_results
 
 CAMERA = fisheye_camera()
 

@@ -2,8 +2,6 @@
 error, refuse what they cannot represent, and our camera file round-trips."""
 
 import json
-import sys
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -15,9 +13,7 @@ from pipeline.use.camera_file import load_cameras
 from pipeline.use.export import to_opencv_frame
 from pipeline.use.rectify import remap_tables
 from pipeline.use.views import PerspectiveView, view_rotation
-
-sys.path.insert(0, str(Path(__file__).parent))
-from scenes import fisheye_camera, write_results  # noqa: E402
+from tests.use.scenes import fisheye_camera, write_results
 
 # An equisolid lens of c = 12 mm on a 24 x 16 mm sensor: 73 deg in the corners.
 NARROW = Camera("equisolid", 600, 400, 0.04, parameter_vector(

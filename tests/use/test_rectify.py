@@ -2,8 +2,6 @@
 the virtual camera projects them, and the command writes images with their view files."""
 
 import json
-import sys
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -14,9 +12,7 @@ from pipeline.cli import main as cli_main
 from pipeline.use.camera_file import load_cameras
 from pipeline.use.rectify import apply_tables, remap_tables
 from pipeline.use.views import PanoramaView, PerspectiveView, view_rotation
-
-sys.path.insert(0, str(Path(__file__).parent))
-from scenes import (  # noqa: E402
+from tests.use.scenes import (
     blob_image,
     centroids,
     edge_crossings,

@@ -4,15 +4,17 @@ Statistics first (`run` -> records), rendering second (`*_table`), so tests can 
 numbers without parsing markdown.
 """
 
+import os
+import time
 from dataclasses import dataclass
-from functools import partial
 
 import numpy as np
 
 from bench.peers import opencv_fisheye, opencv_omnidir, ours, scipy_baseline
 from bench.peers.accuracy import GridError, HeldOutError, grid_error, grid_limit_deg, held_out_error
 from bench.peers.result import Fit
-from bench.peers.scenario import SCENARIOS, make_scenario
+from bench.peers.scenario import GRID_SPACING_M, SCENARIOS, STATIONS, make_scenario
+from bench.peers.single_thread import limit_opencv_threads
 from bench.peers.tables import markdown, maximum, median, num, quadratic_mean
 
 SEEDS = (0, 1, 2)
@@ -21,13 +23,14 @@ OURS_PAPER = "ours, c x0 y0 A1-A3"
 
 
 def methods():
-    """(name, fit(scenario) -> Fit) of every method, ours first."""
+    """(name, fit(scenario, starts) -> Fit) of every method, ours first. `starts` are the
+    resection start exteriors that the scipy baseline (and ours, timed a second way) get."""
     return (
-        (ours.METHOD, ours.fit),
-        (OURS_PAPER, partial(ours.fit, parameters=PAPER_SET, method=OURS_PAPER)),
-        (opencv_fisheye.METHOD, opencv_fisheye.fit),
-        (opencv_omnidir.METHOD, opencv_omnidir.fit),
-        (scipy_baseline.METHOD, scipy_baseline.fit),
+        (ours.METHOD, lambda s, starts: ours.fit(s, starts=starts)),
+        (OURS_PAPER, lambda s, starts: ours.fit(s, parameters=PAPER_SET, method=OURS_PAPER)),
+        (opencv_fisheye.METHOD, lambda s, starts: opencv_fisheye.fit(s)),
+        (opencv_omnidir.METHOD, lambda s, starts: opencv_omnidir.fit(s)),
+        (scipy_baseline.METHOD, lambda s, starts: scipy_baseline.fit(s, starts=starts)),
     )
 
 
@@ -53,9 +56,10 @@ def run(seeds=SEEDS, scenarios=tuple(SCENARIOS), chosen=None, **scenario_kwargs)
     for name in scenarios:
         for seed in seeds:
             scenario = make_scenario(name, seed, **scenario_kwargs)
+            starts, errors = scipy_baseline.start_exteriors(scenario)
             for method, fit in methods():
                 if chosen is None or method in chosen:
-                    records.append(evaluate(scenario, fit(scenario)))
+                    records.append(evaluate(scenario, fit(scenario, None if errors else starts)))
     return records
 
 
@@ -81,6 +85,9 @@ def _note(recs):
         if "xi" in ok[0].extra:
             notes.append("views used " + ", ".join(f.extra["views"] for f in ok)
                          + "; xi " + "/".join(f"{f.extra['xi']:.2f}" for f in ok))
+        if "wall_from_start_s" in ok[0].extra:
+            notes.append("from the scipy start: "
+                         + num(median([f.extra["wall_from_start_s"] for f in ok])) + " s")
         if "sigma0_px" in ok[0].extra:
             notes.append("sigma0 " + "/".join(f"{f.extra['sigma0_px']:.3f}" for f in ok) + " px")
     return "; ".join(notes)
@@ -134,34 +141,42 @@ def _accuracy(records, scenario, method, key):
                            if r.fit.ok])
 
 
+def _best(records, scenario, method_names, key):
+    values = [_accuracy(records, scenario, m, key) for m in method_names]
+    return min(values, key=lambda v: v if np.isfinite(v) else np.inf)
+
+
 def goal_rows(records):
-    """Per scenario: is ours the most accurate, >= 5x faster than scipy, no slower than
-    cv2.fisheye; and is its error consistent with its own covariance (z-scores ~ 1)?"""
+    """Per scenario: is ours more accurate than the OpenCV calibrators (scipy fits our model
+    to the same minimum: equal accuracy is expected there), >= 5x faster than scipy from the
+    same start, no slower than cv2.fisheye end to end, and consistent with its own covariance
+    (parameter z-scores (estimate - truth) / std with RMS ~ 1)?"""
     rows = []
-    peers = [m for m, _ in methods() if not m.startswith("ours")]
+    opencv = (opencv_fisheye.METHOD, opencv_omnidir.METHOD)
     for scenario in dict.fromkeys(r.scenario for r in records):
-        mine = _select(records, scenario, ours.METHOD)
-        if not any(r.fit.ok for r in mine):
-            rows.append([scenario] + ["ours failed"] * 5)
+        mine = [r for r in _select(records, scenario, ours.METHOD) if r.fit.ok]
+        if not mine:
+            rows.append([scenario] + ["ours failed"] * 6)
             continue
         grid = _accuracy(records, scenario, ours.METHOD, "grid")
         held = _accuracy(records, scenario, ours.METHOD, "held")
-        best_peer_grid = min((_accuracy(records, scenario, m, "grid") for m in peers),
-                             key=lambda v: v if np.isfinite(v) else np.inf)
-        best_peer_held = min((_accuracy(records, scenario, m, "held") for m in peers),
-                             key=lambda v: v if np.isfinite(v) else np.inf)
-        wall = _wall(records, scenario, ours.METHOD)
-        speedup = _wall(records, scenario, scipy_baseline.METHOD) / wall
-        vs_fisheye = _wall(records, scenario, opencv_fisheye.METHOD) / wall
-        z = np.concatenate([r.fit.extra["z"] for r in mine if r.fit.ok])
+        peer_grid = _best(records, scenario, opencv, "grid")
+        peer_held = _best(records, scenario, opencv, "held")
+        scipy_grid = _accuracy(records, scenario, scipy_baseline.METHOD, "grid")
+        from_start = median([r.fit.extra.get("wall_from_start_s", np.nan) for r in mine])
+        speedup = _wall(records, scenario, scipy_baseline.METHOD) / from_start
+        vs_fisheye = _wall(records, scenario, opencv_fisheye.METHOD) / _wall(
+            records, scenario, ours.METHOD)
+        z = np.concatenate([r.fit.extra["z"] for r in mine])
         z_rms = float(np.sqrt(np.mean(z**2))) if z.size else float("nan")
 
         def verdict(good):
             return "yes" if good else "**no**"
         rows.append([
             scenario,
-            f"{num(grid)} vs {num(best_peer_grid)}: {verdict(grid < best_peer_grid)}",
-            f"{num(held)} vs {num(best_peer_held)}: {verdict(held < best_peer_held)}",
+            f"{num(grid)} vs {num(peer_grid)}: {verdict(grid < peer_grid)}",
+            f"{num(held)} vs {num(peer_held)}: {verdict(held < peer_held)}",
+            f"{num(grid)} vs {num(scipy_grid)}",
             f"{num(speedup)}x: {verdict(speedup >= 5)}",
             f"{num(vs_fisheye)}x: {verdict(vs_fisheye >= 1)}",
             f"{num(z_rms)} (n={z.size}): {verdict(0.6 <= z_rms <= 1.5)}",
@@ -169,10 +184,49 @@ def goal_rows(records):
     return rows
 
 
-GOAL_HEADERS = ("scenario", "grid RMS px, ours vs best peer", "held-out RMS px, ours vs best peer",
-                "speed vs scipy (>= 5x)", "speed vs cv2.fisheye (>= 1x)",
+GOAL_HEADERS = ("scenario", "grid RMS px: ours vs best OpenCV",
+                "held-out RMS px: ours vs best OpenCV", "grid RMS px: ours vs scipy (same model)",
+                "speed vs scipy, same start (>= 5x)", "speed vs cv2.fisheye, end to end (>= 1x)",
                 "parameter z-score RMS (~1)")
 
 
 def goal_table(records):
     return markdown(GOAL_HEADERS, goal_rows(records))
+
+
+def section(seeds=SEEDS):
+    """The markdown section of bench_peers: method, accuracy table, goals."""
+    start = time.perf_counter()
+    records = run(seeds)
+    elapsed = time.perf_counter() - start
+    return "\n\n".join([
+        "## Calibrators side by side",
+        f"Synthetic 4 x 5 x 3 m room, targets on ceiling and walls every ~{GRID_SPACING_M} m, "
+        f"{len(STATIONS)} stations, noise 0.1 px, ~15 % of the points held out, seeds "
+        f"{', '.join(map(str, seeds))}. Every method gets the same observations and the same "
+        "known 3D points; the OpenCV calibrators get them as one planar view per room face and "
+        "image. RMS values are over seeds; grid and held-out numbers are pixel distances "
+        "|uv_fit - uv_truth|, the reprojection RMS is per coordinate. Wall time: the fit call "
+        "only, median of 3, one thread for BLAS and OpenCV; load average at the start "
+        f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores. Method: docs/benchmarks.md.",
+        accuracy_table(records),
+        "### Goals",
+        goal_table(records),
+        f"_{len(records)} fits in {elapsed:.0f} s_",
+    ]) + "\n"
+
+
+def detection_section():
+    """The detection timing, or one line saying why it could not run."""
+    from bench.peers import detection
+
+    try:
+        return detection.section()
+    except Exception as err:  # a benchmark reports a broken stage instead of dying with it
+        return f"## Detection: one full-size image\n\nfailed: {type(err).__name__}: {err}\n"
+
+
+if __name__ == "__main__":
+    limit_opencv_threads()
+    print(section())
+    print(detection_section())

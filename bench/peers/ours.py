@@ -2,8 +2,9 @@
 
 A calibration with known target coordinates: bundle mode, datum `control` with every point
 fixed (the peers' known board), the ten camera parameters estimated (or a given subset), the
-configured defaults otherwise (outlier rejection on). Start values are the engine's own,
-inside the timed call.
+configured defaults otherwise (outlier rejection on). Timed twice: from the engine's own start
+values (inside the call, as OpenCV's calibrators compute theirs), and from the same start
+exteriors as the scipy baseline (an adjustment against an adjustment).
 """
 
 import dataclasses
@@ -14,6 +15,7 @@ from bench.peers.result import Fit, camera_projections, failed, rms_per_coordina
 from bench.peers.scenario import NOMINAL_C_MM
 from pipeline.camera import PARAM_NAMES, Camera, project_object
 from pipeline.config import AdjustmentConfig, CameraConfig
+from pipeline.errors import PipelineError
 
 METHOD = "ours"
 
@@ -46,16 +48,23 @@ def parameter_z_scores(result_json, truth_params):
     return np.array(z)
 
 
-def fit(scenario, repeats=3, parameters=PARAM_NAMES, method=METHOD):
+def fit(scenario, repeats=3, parameters=PARAM_NAMES, method=METHOD, starts=None):
+    """Our calibration from its own start values (timed end to end, like the OpenCV calls);
+    with `starts` (n_images, 6) also timed from those, the scipy baseline's start."""
     adjust = adjust_function()
     if adjust is None:
         return failed(method, "pipeline.adjust.adjust not available")
     camera = camera_config(scenario.truth)
     config = settings(parameters=tuple(parameters), sigma_px=scenario.noise_px)
     observations, reference = scenario.observations, scenario.reference
-    result, wall = timed(lambda: adjust(observations, reference, camera, config), repeats)
-    if not result.converged:
-        return failed(method, "did not converge", wall_s=wall)
+    try:
+        result, wall = timed(lambda: adjust(observations, reference, camera, config), repeats)
+        if starts is not None:
+            initial = {"exteriors": dict(zip(scenario.image_names, starts))}
+            _, wall_from_start = timed(
+                lambda: adjust(observations, reference, camera, config, initial), repeats)
+    except PipelineError as err:
+        return failed(method, f"{type(err).__name__}: {err}")
     names = scenario.image_names
     exteriors = np.array([result.exterior(name) for name in names])
     params = np.array([result.camera_params(name) for name in names])
@@ -68,5 +77,9 @@ def fit(scenario, repeats=3, parameters=PARAM_NAMES, method=METHOD):
     extra = {"sigma0_px": float(result.sigma0_px), "iterations": summary.get("iterations"),
              "outliers": len(summary.get("outliers", [])),
              "z": parameter_z_scores(summary, scenario.truth.params).tolist()}
+    if starts is not None:
+        extra["wall_from_start_s"] = wall_from_start
+    if not result.converged:
+        return failed(method, "did not converge", wall_s=wall, extra=extra)
     return Fit(method, True, "", wall, rms, len(scenario.fit_image), {}, extra,
                *camera_projections(scenario, fitted, exteriors))

@@ -87,7 +87,7 @@ class AdjustmentConfig:
     critical_value: float = option(3.29, "data snooping threshold on normalised residuals",
                                    min=1.0)
     max_iterations: int = option(50, "Levenberg-Marquardt iteration limit", min=1)
-    tolerance: float = option(1e-6, "convergence: largest step of any unknown in units of the "
+    tolerance: float = option(1e-4, "convergence: largest step of any unknown in units of the "
                               "precision the observations give it", min=1e-15, max=1.0)
     snooping_rounds: int = option(50, "data snooping: most remove-and-re-solve rounds", min=1)
 

@@ -3,7 +3,8 @@
 Bad input is an InputError naming the image and id; what can be left out without changing the
 meaning of the adjustment is left out with a warning that names it (unknown ids in a
 resection, images that cannot be oriented in a bundle, points the model cannot image from
-the start orientation, e.g. behind a perspective camera, points with a single ray).
+the start orientation, e.g. behind a perspective camera, points with a single ray). Coincident
+reference points, collinear control, NaN, duplicates and missing redundancy are errors.
 """
 
 import logging
@@ -119,6 +120,10 @@ def prepare(observations, reference, camera_cfg, settings, initial=None, rng=Non
     if unknown and settings.mode == "resection":
         warnings.add(f"ids not in reference.csv left out: {_names(unknown)}")
         keep &= np.array([i in ref_index for i in obs.ids])
+    elif unknown:
+        warnings.add(f"ids not in reference.csv adjusted as tie points (start values by "
+                     f"forward intersection): {_names(unknown)}")
+    _check_coincident(reference, set(obs.ids))
     if settings.mode == "resection":
         checks = np.array([roles.get(i) == "check" for i in obs.ids])
         if checks.any():
@@ -164,6 +169,22 @@ def prepare(observations, reference, camera_cfg, settings, initial=None, rng=Non
     state = State(rot[used_img], centre[used_img], params, points[used_pt])
     _check_solvable(layout, settings)
     return layout, state, warnings
+
+
+def _check_coincident(reference, observed):
+    """Different observed ids at the same reference coordinates (within 0.1 mm): a typo that
+    would make one of them a gross error of object space."""
+    pick = [i for i, pid in enumerate(reference.ids) if pid in observed]
+    if len(pick) < 2:
+        return
+    _, inverse, counts = np.unique(np.round(reference.xyz_m[pick] / 1e-4), axis=0,
+                                   return_inverse=True, return_counts=True)
+    group = np.flatnonzero(counts[inverse.ravel()] > 1)
+    if len(group):
+        first = inverse.ravel()[group[0]]
+        same = [reference.ids[pick[i]] for i in group if inverse.ravel()[i] == first]
+        raise InputError(f"reference points {', '.join(same)} have the same coordinates; "
+                         "fix reference.csv")
 
 
 def _drop_unimageable(obs, keep, obs_image, obs_point, xyz, rot, centre, camera, names,

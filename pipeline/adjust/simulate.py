@@ -90,8 +90,8 @@ def make_block(rng, points, exteriors, params, camera, noise_px=0.0, min_rays=2,
 
 
 def room_exteriors(size=(4.0, 5.0, 3.0)):
-    """Nine stations: up, down, four horizontal (incl. along +-X, the omega-phi-kappa gimbal
-    lock), and three oblique, at different places in the room."""
+    """Ten stations: up, down, four horizontal (incl. along +-X, the omega-phi-kappa gimbal
+    lock), and four oblique, at different places in the room."""
     sx, sy, sz = size
     centre = np.array([sx / 2, sy / 2, sz / 2])
     setups = [
@@ -104,6 +104,7 @@ def room_exteriors(size=(4.0, 5.0, 3.0)):
         ((1, 1, 1), (-0.5, -0.6, -0.4), 1.0),
         ((-1, 1, -0.5), (0.5, -0.5, 0.4), 2.0),
         ((0.3, -1, 0.6), (0.1, 0.9, -0.5), -1.2),
+        ((1, -1, -0.3), (-0.4, 0.5, 0.3), 0.7),
     ]
     ext = []
     for direction, offset, roll in setups:

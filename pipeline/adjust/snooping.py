@@ -4,9 +4,10 @@ w = |v| / (sigma sqrt(qvv)) per image coordinate, with the a priori sigma of the
 (Baarda's w-test); an image point is suspect when either coordinate exceeds the critical value
 (3.29: alpha0 = 0.1 % two-sided per coordinate, so about 1 in 1,000 good coordinates is
 flagged in a large block). Removing one gross error changes the residuals of its neighbours,
-so each round removes a safe batch: the largest w, and further suspects only if no larger
-suspect shares their image or point and their w is at least half the largest (a gross error
-smears into its neighbours; those must wait for the next round).
+so each round removes a safe batch: the largest w, and further suspects only if their w is at
+least half the largest and no larger suspect observes the same point (a gross error smears
+most into the other rays of its point, less into its image; the smeared ones wait for the
+next round, when they are back to normal).
 """
 
 import numpy as np
@@ -19,12 +20,11 @@ def select(layout, w, critical, fraction=0.5):
     if not len(suspects):
         return chosen
     floor = fraction * w[suspects].max()
-    images, points = set(), set()
+    points = set()
     for i in suspects[np.argsort(-w[suspects])]:
-        a, p = int(layout.obs_image[i]), int(layout.obs_point[i])
-        chosen[i] = w[i] >= floor and a not in images and p not in points
-        images.add(a)  # a larger suspect blocks its image and point, chosen or not
-        points.add(p)
+        p = int(layout.obs_point[i])
+        chosen[i] = w[i] >= floor and p not in points
+        points.add(p)  # a larger suspect blocks its point, chosen or not
     return chosen
 
 

@@ -49,7 +49,7 @@ def _trial(layout, state, normals, damping, free):
     return _step_size(normals, layout, x_r, x_p), trial, linearise(layout, trial)
 
 
-def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-6, damping=1e-3):
+def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4, damping=1e-3):
     """Iterate to convergence; returns (state, linearisation, normals, SolveInfo).
 
     Raises ConvergenceError with its reason when the iteration limit is reached or no

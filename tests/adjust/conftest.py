@@ -8,5 +8,5 @@ from pipeline.adjust.simulate import room_block
 
 @pytest.fixture(scope="session")
 def exact_block():
-    """Nine fisheye stations in a 4 x 5 x 3 m room, 140 targets, no noise."""
+    """Ten fisheye stations in a 4 x 5 x 3 m room, 140 targets, no noise."""
     return room_block(np.random.default_rng(0))

@@ -118,6 +118,7 @@ def test_tie_points_absent_from_reference_are_intersected(exact_block):
     result = adjust(exact_block.observations, ref.subset(keep), exact_block.camera, FAST)
     out = result.to_json()
     assert out["points"]["P3"]["role"] == "tie"
+    assert any("tie points" in w and "P0" in w and "15 more" in w for w in result.warnings)
     # The datum is on the start values of the reference points only, which are exact here.
     np.testing.assert_allclose([out["points"]["P3"][k]["value"] for k in "XYZ"], ref.xyz_m[3],
                                atol=1e-8)

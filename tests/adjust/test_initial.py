@@ -32,7 +32,7 @@ def test_p3p_recovers_random_poses():
     assert np.where(ok, err, np.inf).min(1).max() < 1e-6
 
 
-@pytest.mark.parametrize("j", range(9))  # up, down, horizontal incl. gimbal lock, oblique
+@pytest.mark.parametrize("j", range(10))  # up, down, horizontal incl. gimbal lock, oblique
 def test_robust_resection_every_attitude_with_outliers(j):
     rng = np.random.default_rng(j)
     block = room_block(rng, noise_px=0.2)

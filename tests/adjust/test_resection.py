@@ -125,3 +125,14 @@ def test_perspective_drops_points_behind_with_a_warning():
     assert all(f"img00/{pid}" in result.warnings[0] for pid in behind)
     assert result.used.sum() == len(obs) - 5
     np.testing.assert_allclose(result.camera_params("img00"), truth, atol=1e-9)
+
+
+def test_coincident_reference_points_are_an_error(exact_block):
+    ref = exact_block.reference
+    obs = one_image(exact_block)
+    a, b = (ref.index()[i] for i in obs.ids[:2])
+    xyz = ref.xyz_m.copy()
+    xyz[b] = xyz[a]
+    with pytest.raises(InputError, match=f"{ref.ids[min(a, b)]}, {ref.ids[max(a, b)]} have "
+                                         "the same coordinates"):
+        adjust(obs, dataclasses.replace(ref, xyz_m=xyz), exact_block.camera, RESECTION)

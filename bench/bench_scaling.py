@@ -16,7 +16,7 @@ IMAGE_SWEEP = tuple((n, POINTS_FOR_IMAGE_SWEEP, None) for n in (10, 20, 50, 100,
 POINT_SWEEP = tuple((IMAGES_FOR_POINT_SWEEP, n, None) for n in (100, 500, 2000, 5000, 25000))
 LARGEST = ((200, 25000, 8),)  # both ends at once, 8 rays per point
 HEADERS = ("images", "points", "observations", "unknowns", "iterations", "sigma0 px",
-           "wall s", "s per iteration", "peak RSS MB", "RSS added by adjust MB")
+           "wall s", "wall s / iteration", "peak RSS MB", "RSS added by adjust MB")
 
 
 def measure(case):
@@ -36,17 +36,20 @@ def row(m):
             num(m["adjust_rss_mb"])]
 
 
-def slopes(results, key):
-    """Log-log slopes of time, time per iteration and memory against results[key]."""
+def slopes(results, key, largest=3):
+    """Log-log slopes of time per iteration and added memory against results[key], over all
+    cases and over the `largest` ones (fixed costs dominate the small cases)."""
     ok = [m for m in results if "error" not in m]
-    x = [m[key] for m in ok]
-    per_iteration = [m["wall_s"] / max(m["iterations"], 1) for m in ok]
-    return (f"log-log slope against {key}: wall time "
-            f"{num(loglog_slope(x, [m['wall_s'] for m in ok]), 2)}, per iteration "
-            f"{num(loglog_slope(x, per_iteration), 2)}, RSS added "
-            f"{num(loglog_slope(x, [m['adjust_rss_mb'] for m in ok]), 2)}, against observations "
-            f"{num(loglog_slope([m['observations'] for m in ok], per_iteration), 2)} "
-            "(time per iteration)")
+
+    def fit(cases):
+        x = [m[key] for m in cases]
+        per_iteration = [m["wall_s"] / max(m["iterations"], 1) for m in cases]
+        return (num(loglog_slope(x, per_iteration), 2),
+                num(loglog_slope(x, [m["adjust_rss_mb"] for m in cases]), 2),
+                num(loglog_slope([m["observations"] for m in cases], per_iteration), 2))
+    rows = [[f"all {len(ok)}", *fit(ok)], [f"largest {largest}", *fit(ok[-largest:])]]
+    return markdown(("log-log slope over cases", f"time per iteration vs {key}",
+                     f"RSS added vs {key}", "time per iteration vs observations"), rows)
 
 
 def main() -> str:
@@ -62,9 +65,11 @@ def main() -> str:
         "start values inside the timed call. One process per case, one BLAS thread; load "
         f"average at the start {load:.1f} on {os.cpu_count()} cores.",
         f"**Images** ({POINTS_FOR_IMAGE_SWEEP} points)\n\n"
-        + markdown(HEADERS, [row(m) for m in images]) + "\n\n" + slopes(images, "images"),
+        + markdown(HEADERS, [row(m) for m in images]),
+        slopes(images, "images"),
         f"**Points** ({IMAGES_FOR_POINT_SWEEP} images)\n\n"
-        + markdown(HEADERS, [row(m) for m in points]) + "\n\n" + slopes(points, "points"),
+        + markdown(HEADERS, [row(m) for m in points]),
+        slopes(points, "points"),
         "**Largest** (200 images, 25,000 points, each measured in 8 images)\n\n"
         + markdown(HEADERS, [row(m) for m in largest]),
         f"_sweep in {time.perf_counter() - start:.0f} s_",

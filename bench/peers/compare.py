@@ -80,8 +80,7 @@ def _note(recs):
             limits = sorted({f.extra["max_incidence_deg"] for f in ok})
             errors = next((f.extra["errors"][0] for f in ok if f.extra["errors"]), "")
             notes.append("fitted rays < " + "/".join(f"{v:g}" for v in limits) + " deg"
-                         + (f" (at 89.5: {errors.split(':', 1)[1].strip()[:70]})" if errors
-                            else ""))
+                         + (f" (at {errors})" if errors else ""))
         if "xi" in ok[0].extra:
             notes.append("views used " + ", ".join(f.extra["views"] for f in ok)
                          + "; xi " + "/".join(f"{f.extra['xi']:.2f}" for f in ok))

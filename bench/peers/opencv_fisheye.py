@@ -56,7 +56,7 @@ def fit(scenario, repeats=3, flags=FLAGS, limits=INCIDENCE_LIMITS_DEG):
             (rms, K, D, rvecs, tvecs), wall, views, dropped = calibrate(
                 scenario, limit, repeats, flags)
         except cv2.error as err:
-            errors.append(f"< {limit:g} deg: cv2.error {opencv_error(err)}")
+            errors.append(f"{limit:g} deg: {opencv_error(err)}")
             continue
         poses = dict(enumerate(zip(rvecs, tvecs)))
         extra = {"opencv_rms": float(rms), "K": K.tolist(), "D": D.ravel().tolist(),

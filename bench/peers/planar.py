@@ -4,6 +4,8 @@ projections (rays, fitted data, held-out points) of a fitted peer model.
 A peer lens is given as project_cv(points (N, 3) in the OpenCV camera frame) -> (uv, valid).
 """
 
+import re
+
 import cv2
 import numpy as np
 
@@ -75,7 +77,12 @@ def finish(method, scenario, views, poses, project_cv, wall_s, dropped, extra, m
 
 
 def opencv_error(err):
-    """The informative line of a cv2.error."""
-    lines = [line.strip() for line in str(err).splitlines() if line.strip()]
-    msg = next((line for line in lines if "error:" in line), lines[-1] if lines else "cv2.error")
-    return msg.split("error:", 1)[-1].strip()
+    """A short form of a cv2.error: 'Function: code text'."""
+    text = " ".join(str(err).split())
+    code = re.search(r"\((-?\d+):([^)]*)\)", text)
+    where = re.search(r"in function '(?:[^']*?\s)?(?:[\w:]+::)?(\w+)[('\s]", text)
+    if code is None:
+        return text[-120:]
+    detail = text[code.end():].split(" in function")[0].strip()
+    label = f"{where.group(1)}: " if where else ""
+    return (label + code.group(2).strip() + (f" {detail}" if detail else ""))[:120]

@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/python -m pipeline.demo
+	$(BIN)/fisheye run configs/sample_block.yaml
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

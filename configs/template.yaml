@@ -31,6 +31,7 @@ input:
   observations: ""  # observations.csv (image,id,u,v[,su,sv]); relative to this file
   reference: ""  # reference.csv (id,X,Y,Z[,sX,sY,sZ][,role]); relative to this file
   approximate: ""  # approximate image positions to measure near; relative to this file
+  truth: ""  # truth/camera.json of a synthetic block: the report compares the estimates with it; relative to this file
 
 adjustment:
   mode: bundle  # spatial resection of one image or bundle adjustment; one of: resection, bundle
@@ -41,7 +42,7 @@ adjustment:
   outlier_rejection: true  # Baarda data snooping
   critical_value: 3.29  # data snooping threshold on normalised residuals
   max_iterations: 50  # Levenberg-Marquardt iteration limit
-  tolerance: 1.0e-06  # convergence: largest step of any unknown in units of the precision the observations give it
+  tolerance: 0.0001  # convergence: largest step of any unknown in units of the precision the observations give it
   snooping_rounds: 50  # data snooping: most remove-and-re-solve rounds
 
 output:

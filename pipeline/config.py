@@ -69,6 +69,8 @@ class InputConfig:
     observations: str = option("", "observations.csv (image,id,u,v[,su,sv])", path=True)
     reference: str = option("", "reference.csv (id,X,Y,Z[,sX,sY,sZ][,role])", path=True)
     approximate: str = option("", "approximate image positions to measure near", path=True)
+    truth: str = option("", "truth/camera.json of a synthetic block: the report compares the "
+                        "estimates with it", path=True)
 
 
 @dataclass(frozen=True)

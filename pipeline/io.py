@@ -177,6 +177,9 @@ def atomic_write(path, write_body, newline=None):
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; results are for sharing
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline=newline) as handle:
             write_body(handle)

@@ -75,11 +75,12 @@ def distortion_curves_for(results, comparison_results):
 
 
 def build_report(results, observations, comparison_rows=None, comparison_results=None,
-                 overlays=(), title="Fisheye calibration report"):
+                 overlays=(), truth=None, title="Fisheye calibration report"):
     """The report as an HTML string.
 
     comparison_rows: SPEC comparison rows (fisheye compare); comparison_results: {model:
-    results dict} used for the distortion curves; overlays: detection overlay image paths.
+    results dict} used for the distortion curves; overlays: detection overlay image paths;
+    truth: a synthetic block's truth/camera.json dict, compared with the estimates.
     """
     info = results["camera"]
     residuals = compute_residuals(results, observations)
@@ -101,6 +102,14 @@ def build_report(results, observations, comparison_rows=None, comparison_results
         parts.append(f"<h3>Image {html.escape(image)}</h3>")
         parts.append(tables.html_table(["parameter", "value", "std", "unit"],
                                        tables.parameter_body(results, image)))
+    if truth is not None:
+        parts.append("<h2>Estimates against the synthetic truth</h2>")
+        if truth.get("model") != results["model"]:
+            parts.append(f"<p class='warn'>The truth model is {html.escape(truth['model'])}; "
+                         f"this adjustment used {html.escape(results['model'])}.</p>")
+        parts.append(tables.html_table(["parameter", "truth", "estimate", "std",
+                                        "(estimate - truth) / std"],
+                                       tables.truth_body(results, truth)))
     parts.append("<h2>Correlations |r| &ge; 0.7</h2>")
     corr = tables.correlation_body(results)
     parts.append(tables.html_table(["a", "b", "r"], corr) if corr else "<p>none</p>")

@@ -89,3 +89,17 @@ def exterior_body(results):
 
 def correlation_body(results):
     return [[c["a"], c["b"], f"{c['r']:+.3f}"] for c in results.get("correlations", [])]
+
+
+def truth_body(results, truth):
+    """Rows name, truth, estimate, std, (estimate - truth) / std for the common parameters.
+
+    truth: a synthetic block's truth/camera.json dict (SPEC section 4).
+    """
+    body = []
+    for name, value, std, estimated in results_view.parameter_rows(results):
+        true = truth["parameters"].get(name, 0.0)
+        ratio = f"{(value - true) / std:+.2f}" if estimated else "fixed"
+        body.append([name, f"{true:.6g}", f"{value:.6g}", f"{std:.3g}" if estimated else "-",
+                     ratio])
+    return body

@@ -3,7 +3,8 @@
 One adjustment per (adjustment, model, parameter set); a failure is a row marked not
 converged, never an abort. All of them see the same observations: data snooping is off here
 (a deficient model would otherwise discard the very residuals that show its deficiency);
-gross errors are removed beforehand by the run's own adjustment (`without_outliers`). Central perspective sees only points under 90 degrees: its
+gross errors are removed beforehand by the run's own adjustment (`without_outliers`).
+Central perspective sees only points under 90 degrees: its
 observations are filtered by the incidence angles of a fisheye bundle of the same block.
 """
 

@@ -51,12 +51,14 @@ class _LogToFile:
                                                     "%(message)s"))
 
     def __enter__(self):
+        log.propagate = False  # the run's messages go to run.log; the CLI prints its summary
         log.addHandler(self.handler)
         log.setLevel(logging.INFO)
         return self
 
     def __exit__(self, *exc):
         log.removeHandler(self.handler)
+        log.propagate = True
         self.handler.close()
 
 
@@ -74,12 +76,17 @@ def run_config(path, out=None, force=False, compare=None):
         out_dir.mkdir(parents=True, exist_ok=True)
         summary.out_dir = str(out_dir)
         with _LogToFile(out_dir / "run.log"):
-            _run(cfg, out_dir, force, summary, cfg.report.compare if compare is None else compare)
+            try:
+                _run(cfg, out_dir, force, summary,
+                     cfg.report.compare if compare is None else compare)
+            except PipelineError as exc:
+                log.error("%s", exc)  # into run.log; the caller prints the one-line reason
+                raise
     except PipelineError as exc:
-        summary.message = str(exc)
+        text = str(exc)
+        summary.message = text if text.startswith(str(path)) else f"{path}: {text}"
         summary.exit_code = exc.exit_code
         summary.status = "not converged" if exc.exit_code == 1 else "failed"
-        log.error("%s: %s", path, exc)
     summary.seconds = time.perf_counter() - start
     return summary
 
@@ -110,6 +117,7 @@ def _run(cfg, out_dir, force, summary, compare):
     report = write_report(out_dir / "report.html", results, obs,
                           comparison_rows=comparison_rows, comparison_results=comparison_results,
                           overlays=measured.overlays if cfg.report.overlays else (),
+                          truth=io.read_json(cfg.input.truth) if cfg.input.truth else None,
                           title=f"Fisheye calibration: {Path(summary.config).name}")
     summary.report = str(report)
     summary.status = "ok" if results["converged"] else "not converged"

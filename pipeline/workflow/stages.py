@@ -4,6 +4,7 @@ detect (cached under a hash of images, reference and target settings) -> observa
 adjust -> results.json; report -> report.html.
 """
 
+import csv
 import dataclasses
 import logging
 import shutil
@@ -60,4 +61,14 @@ def measure(cfg, out_dir, force=False):
         log.info("detection: cached in %s", folder)
     shutil.copyfile(folder / "observations.csv", target)
     overlays = tuple(sorted((folder / "overlays").glob("*")))
-    return Measured(io.read_observations(target), target, overlays, cached=cached)
+    return Measured(io.read_observations(target), target, overlays, _image_summary(folder),
+                    cached)
+
+
+def _image_summary(folder):
+    """Per-image rows of the detection's detections.csv (status, counts, message)."""
+    path = Path(folder) / "detections.csv"
+    if not path.exists():
+        return ()
+    with open(path, newline="", encoding="utf-8") as handle:
+        return tuple(csv.DictReader(handle))

@@ -1,13 +1,16 @@
 """Baarda's data snooping: remove gross errors by their normalised residuals and re-solve.
 
 w = |v| / (sigma sqrt(qvv)) per image coordinate, with the a priori sigma of the observation
-(Baarda's w-test); an image point is suspect when either coordinate exceeds the critical value
-(3.29: alpha0 = 0.1 % two-sided per coordinate, so about 1 in 1,000 good coordinates is
-flagged in a large block). Removing one gross error changes the residuals of its neighbours,
-so each round removes a safe batch: the largest w, and further suspects only if their w is at
-least half the largest and no larger suspect observes the same point (a gross error smears
-most into the other rays of its point, less into its image; the smeared ones wait for the
-next round, when they are back to normal).
+(Baarda's w-test), scaled down by the robust a posteriori s0 when the residuals are larger
+than sigma (statistics.normalised_residuals); an image point is suspect when either
+coordinate exceeds the critical value (3.29: alpha0 = 0.1 % two-sided per coordinate, so about
+1 in 1,000 good coordinates is flagged in a large block).
+
+Removing one gross error changes the residuals of its neighbours, so each round removes a
+safe batch: the largest w, and further suspects only if their w is at least half the largest
+and no larger suspect observes the same point (a gross error smears most into the other rays
+of its point, less into its image; the smeared ones wait for the next round, when they are
+back to normal).
 """
 
 import numpy as np

@@ -1,9 +1,14 @@
 """Levenberg-Marquardt on the reduced normal equations (Gauss-Markov model, weighted).
 
 A step is measured in units of the precision the observations give each unknown:
-|dx_i| sqrt(N_ii), the change of the weighted fit it causes (N_ii = sum of the squared
-whitened Jacobian column). The iteration has converged when the largest such change is
-below `tolerance`, or when a step lowers vTPv by less than tolerance^2 of its value.
+|dx_i| sqrt(N_ii) / s0, the change of the weighted fit it causes (N_ii = sum of the squared
+whitened Jacobian column), with s0 = sqrt(vTPv / r) when the fit is worse than the a priori
+sigma (a model that does not fit cannot be located more precisely than its residuals allow).
+The iteration has converged when the largest such change is below `tolerance`, or when a
+nearly undamped step lowers vTPv by less than the fraction min(tolerance^2 s0^2, 1e-5) of its
+value. The fraction grows with s0 for models that fit badly: with large residuals
+Gauss-Newton converges only linearly and would crawl on for many iterations that change
+nothing reported (1e-5 of vTPv is 5e-6 of sigma0).
 """
 
 from dataclasses import dataclass
@@ -15,6 +20,7 @@ from pipeline.adjust.normal import Normals, linearise
 from pipeline.errors import ConvergenceError
 
 MAX_DAMPING = 1e12
+MAX_RELATIVE_DECREASE = 1e-5
 
 
 @dataclass(frozen=True)
@@ -25,15 +31,23 @@ class SolveInfo:
     cost: float
 
 
-def _step_size(normals, layout, x_r, x_p):
+def _s0(layout, cost):
+    """sqrt(vTPv / r), but at least 1 (the a priori sigma)."""
+    redundancy = max(layout.n_equations() - layout.n_unknowns() + layout.datum_defect, 1)
+    return max(1.0, np.sqrt(cost / redundancy))
+
+
+def _step_size(normals, layout, x_r, x_p, cost):
+    s0 = _s0(layout, cost)
     d_r, d_p = normals.diagonal()
+    d_r, d_p = d_r / s0**2, d_p / s0**2
     size = np.abs(x_r) * np.sqrt(d_r)
     free = layout.point_free
     point_size = np.abs(x_p[free]) * np.sqrt(d_p[free]) if free.any() else np.zeros(1)
     return float(max(size.max(initial=0.0), point_size.max(initial=0.0)))
 
 
-def _trial(layout, state, normals, damping, free):
+def _trial(layout, state, normals, damping, free, cost):
     """(size, trial state, its linearisation) for one damping value; None if singular."""
     reduced = normals.reduce(damping)
     try:
@@ -46,7 +60,7 @@ def _trial(layout, state, normals, damping, free):
     trial = state.updated(layout, x_r, x_p)
     if free:
         trial = to_start_values(layout, trial)
-    return _step_size(normals, layout, x_r, x_p), trial, linearise(layout, trial)
+    return _step_size(normals, layout, x_r, x_p, cost), trial, linearise(layout, trial)
 
 
 def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4, damping=1e-3):
@@ -68,7 +82,7 @@ def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4, dampin
     for iteration in range(1, max_iterations + 1):
         normals = Normals(layout, lin)
         while True:
-            outcome = _trial(layout, state, normals, damping, free)
+            outcome = _trial(layout, state, normals, damping, free, cost)
             if outcome is not None:
                 size, trial, trial_lin = outcome
                 if trial_lin.cost <= cost:
@@ -85,7 +99,8 @@ def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4, dampin
         state, lin, cost = trial, trial_lin, trial_lin.cost
         # A small decrease means convergence only for a nearly Gauss-Newton step; a heavily
         # damped step is small because of the damping.
-        flat = damping <= 1.0 and decrease <= tolerance**2 * cost
+        relative = min(tolerance**2 * _s0(layout, cost) ** 2, MAX_RELATIVE_DECREASE)
+        flat = damping <= 1.0 and decrease <= relative * cost
         damping = max(damping * 0.1, 1e-12)
         if size < tolerance or flat:
             reason = "step" if size < tolerance else "cost"

@@ -105,10 +105,15 @@ def covariance(layout, state, lin, normals):
 
 
 def normalised_residuals(lin, cov):
-    """Baarda's w = v / (sigma sqrt(qvv)) per coordinate (N, 2), with the a priori sigma;
-    0 where an observation has no redundancy (qvv ~ 0)."""
-    safe = np.where(cov.qvv > 1e-10, cov.qvv, np.inf)
-    return np.abs(lin.lw) / np.sqrt(safe)
+    """Normalised residuals per coordinate (N, 2): Baarda's w = v / (sigma sqrt(qvv)) with
+    the a priori sigma, divided by the robust a posteriori s0 (1.4826 median |w|) where that
+    exceeds 1. So a model that does not fit (or a sigma_px set too small) is not "cleaned" of
+    its misfit: only observations that stand out from the bulk of the residuals are tested
+    out. 0 where an observation has no redundancy (qvv ~ 0)."""
+    testable = cov.qvv > 1e-10
+    w = np.abs(lin.lw) / np.sqrt(np.where(testable, cov.qvv, np.inf))
+    scale = 1.4826 * np.median(w[testable]) if testable.any() else 1.0
+    return w / max(1.0, scale)
 
 
 def correlations(m, labels, offset, threshold=0.7):

@@ -206,7 +206,7 @@ def section(seeds=SEEDS):
         "known 3D points; the OpenCV calibrators get them as one planar view per room face and "
         "image. RMS values are over seeds; grid and held-out numbers are pixel distances "
         "|uv_fit - uv_truth|, the reprojection RMS is per coordinate. Wall time: the fit call "
-        "only, median of 3, one thread for BLAS and OpenCV; load average at the start "
+        "only, median of 5, one thread for BLAS and OpenCV; load average at the start "
         f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores. Method: docs/benchmarks.md.",
         accuracy_table(records),
         "### Goals",

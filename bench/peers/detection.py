@@ -104,7 +104,7 @@ def centre_errors(found_uv, truth_uv, truth_diameter_px):
             float(err.max()) if err.size else np.nan)
 
 
-def section(index=0, repeats=1):
+def section(index=0, repeats=3):
     reason = available()
     headers = ("method", "s per image", "found / true", "false", "centre RMS px",
                "centre max px", "what it measures")
@@ -135,5 +135,5 @@ def section(index=0, repeats=1):
         "## Detection: one full-size image",
         f"Image {index} of configs/synth_full.yaml ({w} x {h} px, 8-bit sRGB), rendered with "
         f"its exact disc centres; disc images {diameters.min():.1f}..{diameters.max():.1f} px. "
-        "Time of the detection call only, one thread.",
+        "Time of the detection call only (median of 3), one thread.",
         markdown(headers, rows)]) + "\n"

@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 
 from bench.peers.planar import CRITERIA, finish, intrinsic_guess, opencv_error, opencv_inputs
-from bench.peers.result import failed, timed
+from bench.peers.result import REPEATS, failed, timed
 from bench.peers.scenario import planar_views
 
 METHOD = "cv2.fisheye"
@@ -49,7 +49,7 @@ def calibrate(scenario, max_incidence_deg, repeats, flags):
     return outputs, wall, views, dropped
 
 
-def fit(scenario, repeats=3, flags=FLAGS, limits=INCIDENCE_LIMITS_DEG):
+def fit(scenario, repeats=REPEATS, flags=FLAGS, limits=INCIDENCE_LIMITS_DEG):
     errors = []
     for limit in limits:
         try:

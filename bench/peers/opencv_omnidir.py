@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 
 from bench.peers.planar import CRITERIA, finish, intrinsic_guess, opencv_error, opencv_inputs
-from bench.peers.result import failed, timed
+from bench.peers.result import REPEATS, failed, timed
 from bench.peers.scenario import planar_views
 
 METHOD = "cv2.omnidir"
@@ -37,7 +37,7 @@ def lens(K, xi, D):
     return project_cv
 
 
-def fit(scenario, repeats=3, flags=FLAGS):
+def fit(scenario, repeats=REPEATS, flags=FLAGS):
     views, dropped = planar_views(scenario)
     if not views:
         return failed(METHOD, "no planar view with enough points", dropped=dropped)

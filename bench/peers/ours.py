@@ -11,7 +11,7 @@ import dataclasses
 
 import numpy as np
 
-from bench.peers.result import Fit, camera_projections, failed, rms_per_coordinate, timed
+from bench.peers.result import REPEATS, Fit, camera_projections, failed, rms_per_coordinate, timed
 from bench.peers.scenario import NOMINAL_C_MM
 from pipeline.camera import PARAM_NAMES, Camera, project_object
 from pipeline.config import AdjustmentConfig, CameraConfig
@@ -48,7 +48,7 @@ def parameter_z_scores(result_json, truth_params):
     return np.array(z)
 
 
-def fit(scenario, repeats=3, parameters=PARAM_NAMES, method=METHOD, starts=None):
+def fit(scenario, repeats=REPEATS, parameters=PARAM_NAMES, method=METHOD, starts=None):
     """Our calibration from its own start values (timed end to end, like the OpenCV calls);
     with `starts` (n_images, 6) also timed from those, the scipy baseline's start."""
     adjust = adjust_function()

@@ -8,6 +8,8 @@ import numpy as np
 
 from pipeline.camera import project_object
 
+REPEATS = 5  # timings: median of this many calls while a call takes < 2 s
+
 
 @dataclass
 class Fit:
@@ -35,7 +37,7 @@ def failed(method, message, **kwargs):
     return Fit(method, False, message, **kwargs)
 
 
-def timed(call, repeats=3, cheap_s=2.0):
+def timed(call, repeats=REPEATS, cheap_s=2.0):
     """(result of the last call, median wall time): repeats only while a call is cheap.
 
     Each call must start from the same inputs (the adapters pass fresh copies)."""

@@ -10,7 +10,7 @@ camera (pipeline.adjust.initial), done before the timed call.
 import numpy as np
 from scipy.optimize import least_squares
 
-from bench.peers.result import Fit, camera_projections, failed, rms_per_coordinate, timed
+from bench.peers.result import REPEATS, Fit, camera_projections, failed, rms_per_coordinate, timed
 from bench.peers.scenario import NOMINAL_C_MM
 from pipeline.adjust.initial import robust_resection
 from pipeline.camera import Camera, parameter_vector, project_object
@@ -52,7 +52,7 @@ def residual_function(scenario):
     return residuals
 
 
-def fit(scenario, repeats=3, starts=None):
+def fit(scenario, repeats=REPEATS, starts=None):
     if starts is None:
         starts, errors = start_exteriors(scenario)
         if errors:

@@ -15,7 +15,7 @@ def small():
 
 def test_scipy_baseline_recovers_noise_free_truth():
     exact = make_scenario("equisolid 190", 4, noise_px=0.0, n_stations=4)
-    fit = scipy_baseline.fit(exact)
+    fit = scipy_baseline.fit(exact, repeats=1)
     assert fit.ok and fit.rms_px < 1e-5
     assert grid_error(fit.project_rays, exact.truth, 94.0).max_px < 1e-3
     assert held_out_error(fit, exact).max_px < 1e-3
@@ -49,7 +49,7 @@ def test_ours_adapter(small):
 
 
 def test_tables_render_every_method(small):
-    fit = scipy_baseline.fit(small)
+    fit = scipy_baseline.fit(small, repeats=1)
     recs = [compare.evaluate(small, fit)]
     table = compare.accuracy_table(recs)
     assert "scipy least_squares" in table and "1/1" in table

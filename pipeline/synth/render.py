@@ -2,10 +2,12 @@
 
 Per pixel: unproject through the truth camera (Camera.unproject_px, the green channel), derive
 the red and blue rays from the same reduced image radius with their own c (the additional
-parameters do not depend on c), and intersect the room. The room's faces have one
-reflectance; each target is evaluated only inside its projected bounding box, where every
-pixel's ray meets the target plane and the analytic texture is sampled (texture.py). Pixels
-beyond the field of view are dark, with analytic coverage of the image-circle edge.
+parameters do not depend on c), and intersect the room. The room's faces share one
+reflectance, so a ray needs the room's geometry only where it may meet a target: each target
+is evaluated inside its projected bounding box, where every pixel's ray meets the target plane
+(the room is convex, so a hit inside the target's face is where the ray leaves the room) and
+the analytic texture is sampled (texture.py). Pixels beyond the field of view are dark, with
+analytic coverage of the image-circle edge.
 
 Work runs in chunks of rows, optionally over a pool of processes; no randomness here, so the
 result does not depend on the chunking or the number of processes.
@@ -17,7 +19,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from pipeline.camera import get_projection, object_to_camera
+from pipeline.camera import additional, get_projection, object_to_camera
 from pipeline.synth.scene import CHANNELS
 
 ROWS_PER_CHUNK = 32
@@ -30,22 +32,27 @@ def full_window(scene):
     return (0, 0, cam.width_px, cam.height_px)
 
 
+def _outline_radius_px(cam, centre, reduced_xy):
+    """Largest pixel distance from centre of reduced points (..., 2) after distortion."""
+    xy = cam.params[1:3] + reduced_xy + additional.correction(reduced_xy, cam.params)
+    return float(np.linalg.norm(cam.mm_to_px(xy) - centre, axis=-1).max()) + 3.0
+
+
 def image_circle(scene, index):
-    """(centre_px, radius_px) bounding every pixel that can see within the field of view,
-    with a margin; radius inf where the model or the field of view leaves no circle."""
+    """(centre_px, radius_px) bounding every pixel that can see within the field of view and
+    the fold radius, with a margin; radius inf where nothing bounds it."""
     cam = scene.camera(index, "red" if scene.config.render.chromatic_aberration else "green")
     projection = get_projection(cam.model)
     centre = cam.mm_to_px(cam.params[1:3])
-    alpha = scene.fov_half_rad + np.radians(0.5)
-    if not projection.valid_incidence(alpha):
-        return centre, np.inf
     azimuth = np.linspace(0.0, 2 * np.pi, 361)
-    rays = np.stack([np.sin(alpha) * np.cos(azimuth), np.sin(alpha) * np.sin(azimuth),
-                     np.full_like(azimuth, -np.cos(alpha))], -1)
-    xy, valid = cam.project_mm(rays)
-    if not valid.all():
-        return centre, np.inf
-    return centre, float(np.linalg.norm(cam.mm_to_px(xy) - centre, axis=-1).max()) + 3.0
+    circle = np.stack([np.cos(azimuth), np.sin(azimuth)], -1)
+    radius = np.inf
+    alpha = scene.fov_half_rad + np.radians(0.5)
+    if projection.valid_incidence(alpha):
+        radius = _outline_radius_px(cam, centre, projection.radius(alpha, cam.params[0]) * circle)
+    if np.isfinite(scene.fold_radius_mm):
+        radius = min(radius, _outline_radius_px(cam, centre, scene.fold_radius_mm * circle))
+    return centre, radius
 
 
 def _unproject(cam, uv, circle):
@@ -73,6 +80,8 @@ class _RayGrid:
         rho = np.hypot(ray[..., 0], ray[..., 1])
         safe = np.where(rho > 0, rho, 1.0)
         self.azimuth = ray[..., :2] / safe[..., None]
+        self.radius = radius
+        self.fold_radius_mm = scene.fold_radius_mm
         self.rotation = scene.stations[index].rotation
         self.alpha, self.valid = [], []
         for channel in CHANNELS:
@@ -98,20 +107,40 @@ def _central_difference(a):
     return np.stack([d_col, d_row], axis=-1)  # (h, w, k, 2)
 
 
+def _step(a):
+    """Change of `a` per pixel at the inner points of a padded grid (inf where flat).
+
+    Each axis takes the smaller one-sided difference, so a neighbour across an edge of the
+    unprojected region (a jump) does not widen the anti-aliasing ramp."""
+    with np.errstate(invalid="ignore"):
+        inner = a[1:-1, 1:-1]
+        d_col = np.minimum(np.abs(a[1:-1, 2:] - inner), np.abs(inner - a[1:-1, :-2]))
+        d_row = np.minimum(np.abs(a[2:, 1:-1] - inner), np.abs(inner - a[:-2, 1:-1]))
+        step = np.hypot(d_col, d_row)
+    return np.where(step > 0, step, np.inf)
+
+
+def _coverage(limit, value, step):
+    """Fraction of each inner pixel where `value` (padded grid) stays below `limit`."""
+    with np.errstate(invalid="ignore"):
+        cover = np.clip((limit - value[1:-1, 1:-1]) / step + 0.5, 0.0, 1.0)
+    return np.where(np.isfinite(cover), cover, 0.0)
+
+
 def _shading(scene, rays):
     """Per channel: vignetting times image-circle coverage at the inner pixels.
 
     The incidence step per pixel and the vignetting come from green; the channels differ by
     2e-4 in scale, far below what either could show."""
     alpha_green = rays.alpha[1]
-    step = np.hypot(alpha_green[1:-1, 2:] - alpha_green[1:-1, :-2],
-                    alpha_green[2:, 1:-1] - alpha_green[:-2, 1:-1]) / 2.0
-    step = np.where(step > 0, step, np.inf)
+    step = _step(alpha_green)
     k = scene.config.render.vignetting
     vignetting = np.cos(np.minimum(k * alpha_green[1:-1, 1:-1], np.pi / 2)) ** 4
+    if np.isfinite(rays.fold_radius_mm):
+        vignetting = vignetting * _coverage(rays.fold_radius_mm, rays.radius, _step(rays.radius))
     out = []
     for valid, alpha in zip(rays.valid, rays.alpha):
-        coverage = np.clip((scene.fov_half_rad - alpha[1:-1, 1:-1]) / step + 0.5, 0.0, 1.0)
+        coverage = _coverage(scene.fov_half_rad, alpha, step)
         out.append(np.where(valid[1:-1, 1:-1], coverage * vignetting, 0.0))
     return out
 
@@ -120,11 +149,11 @@ def _target_local(scene, j, origin, directions):
     """Target-frame (u, v) in d of rays hitting target j's plane from the room; NaN elsewhere."""
     t = scene.targets
     d = scene.config.targets.dot_diameter_m
-    denom = directions @ t.normal[j]
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        denom = directions @ t.normal[j]
         dist = ((t.centre_m[j] - origin) @ t.normal[j]) / denom
         hit = origin + dist[..., None] * directions - t.centre_m[j]
-    uv = np.stack([hit @ t.u_axis[j], hit @ t.v_axis[j]], -1) / d
+        uv = np.stack([hit @ t.u_axis[j], hit @ t.v_axis[j]], -1) / d
     return np.where(((denom < 0) & (dist > 0))[..., None], uv, np.nan)
 
 
@@ -210,6 +239,10 @@ def render_linear(scene, index, window=None, jobs=None):
     (col0, row0, n_cols, n_rows) of the sensor (default: all of it)."""
     global _SCENE
     col0, row0, n_cols, n_rows = window or full_window(scene)
+    _, _, width, height = full_window(scene)
+    if n_cols < 1 or n_rows < 1 or col0 < 0 or row0 < 0 or col0 + n_cols > width or \
+            row0 + n_rows > height:
+        raise ValueError(f"window {window} must lie within the {width} x {height} px sensor")
     boxes = target_boxes(scene, index, (col0, row0, n_cols, n_rows))
     circle = image_circle(scene, index)
     tasks = []

@@ -219,6 +219,16 @@ def _drift(cfg, n_images):
     return unit * np.array([cam.drift_c_mm, cam.drift_x0_mm, cam.drift_y0_mm])
 
 
+def fold_radius_mm(params):
+    """Largest reduced radius (mm) the lens images one-to-one: 0.9 times the first radius
+    where r (1 + A1 r^2 + A2 r^4 + A3 r^6) stops growing (inf if it never does). Beyond it
+    the polynomial folds back, so the truth camera is not a lens there: it stays dark."""
+    a1, a2, a3 = (float(params[PARAM_INDEX[n]]) for n in ("A1", "A2", "A3"))
+    roots = np.roots([7 * a3, 5 * a2, 3 * a1, 1.0]) if any((a1, a2, a3)) else []
+    s = [r.real for r in np.atleast_1d(roots) if abs(r.imag) < 1e-12 and r.real > 0]
+    return 0.9 * float(np.sqrt(min(s))) if s else np.inf  # margin: Newton stays quick
+
+
 @dataclass(frozen=True)
 class Scene:
     """Everything the renderer and the truth files need; image_params (n_images, 10) are the
@@ -232,6 +242,7 @@ class Scene:
     params: np.ndarray
     image_params: np.ndarray
     fov_half_rad: float
+    fold_radius_mm: float
 
     @property
     def image_names(self):
@@ -262,4 +273,4 @@ def build_scene(cfg):
     image_params = np.repeat(params[None], len(stations), axis=0)
     image_params[:, [PARAM_INDEX[n] for n in ("c", "x0", "y0")]] += _drift(cfg, len(stations))
     return Scene(cfg, room, targets, stations, texture, params, image_params,
-                 float(np.radians(cfg.camera.field_of_view_deg / 2)))
+                 float(np.radians(cfg.camera.field_of_view_deg / 2)), fold_radius_mm(params))

@@ -1,12 +1,19 @@
 """Known truth of a Scene: exact image points of every visible disc centre and camera.json.
 
 A target is visible in an image where its surface faces the camera, its disc centre lies
-within the field of view and the model's valid range, and it projects onto the sensor.
+within the field of view and the model's valid range, inside the radius where the distortion
+polynomial folds (scene.fold_radius_mm), and it projects onto the sensor.
 """
 
 import numpy as np
 
-from pipeline.camera import PARAM_INDEX, PARAM_NAMES, incidence_angle, object_to_camera
+from pipeline.camera import (
+    PARAM_INDEX,
+    PARAM_NAMES,
+    get_projection,
+    incidence_angle,
+    object_to_camera,
+)
 from pipeline.io import Observations
 
 RIM_SAMPLES = 16  # points on the disc's rim for its image diameter
@@ -20,7 +27,9 @@ def _visible(scene, index):
     uv, on_sensor = cam.project_px(p_cam)
     alpha = incidence_angle(p_cam)
     facing = np.einsum("ij,ij->i", station.position_m - t.centre_m, t.normal) > 0
-    return uv, on_sensor & facing & (alpha <= scene.fov_half_rad), alpha
+    with np.errstate(invalid="ignore", over="ignore"):
+        unfolded = get_projection(cam.model).radius(alpha, cam.params[0]) <= scene.fold_radius_mm
+    return uv, on_sensor & facing & (alpha <= scene.fov_half_rad) & unfolded, alpha
 
 
 def disc_diameters_px(scene, index, which):

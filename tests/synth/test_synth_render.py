@@ -16,7 +16,7 @@ from tests.synth.small import SMALL, TINY
 CENTRE_WINDOW = (1850, 1100, 800, 800)  # full-resolution crop around the principal point
 
 
-def _centroids(linear, obs, window, background, max_incidence=90.0):
+def _centroids(linear, obs, window, background, max_incidence=180.0):
     """Intensity centroids of the discs of `obs` inside window: {id: (du, dv)} vs truth."""
     col0, row0, n_cols, n_rows = window
     rows, cols = np.mgrid[0:n_rows, 0:n_cols]
@@ -143,3 +143,47 @@ def test_noise_is_poisson_gaussian():
         signal = expose(flat, cfg.render, np.random.default_rng(5)).astype(float) * 1e4
         assert abs(signal.mean() - level * 1e4) < 0.5 + 0.01 * level * 1e4
         assert signal.std() == pytest.approx(np.sqrt(level * 1e4 + 400.0), rel=0.03)
+
+
+def test_window_is_a_crop_of_the_full_image():
+    scene = build_scene(synth_config({**TINY, "render": {"noise": False, "blur_sigma_px": 0}}))
+    full = render_linear(scene, 2)
+    assert np.array_equal(render_linear(scene, 2, window=(100, 50, 200, 120)),
+                          full[50:170, 100:300])
+    with pytest.raises(ValueError, match="within"):
+        render_linear(scene, 2, window=(400, 0, 100, 100))
+
+
+@pytest.mark.parametrize("camera", [{"model": m} for m in
+                                    ("equidistant", "orthographic", "perspective",
+                                     "stereographic")]
+                         + [{"model": "equidistant", "field_of_view_deg": 190.0},
+                            {"model": "equisolid", "drift": True}])
+def test_discs_render_where_the_truth_says_for_every_variant(camera):
+    scene = build_scene(synth_config({"camera": camera,
+                                      "render": {"noise": False, "bit_depth": 16}}))
+    obs = truth_observations(scene)
+    diameter = np.array(obs.extra["diameter_px"], float)
+    picks = np.flatnonzero((np.array(obs.images) == "img_04") & (diameter > 8))[::7][:6]
+    assert len(picks) >= 4
+    for k in picks:
+        u, v = obs.uv_px[k]
+        half = int(diameter[k]) + 4
+        window = (int(u) - half, int(v) - half, 2 * half + 1, 2 * half + 1)
+        green = render_linear(scene, 4, window=window)[..., 1]
+        one = obs.subset(np.arange(len(obs)) == k)
+        err = _centroids(green, one, window, BLACK, max_incidence=180.0)[obs.ids[k]]
+        assert np.linalg.norm(err) < 0.1, (obs.ids[k], err)
+
+
+def test_beyond_the_distortion_fold_is_dark_and_unobserved():
+    scene = build_scene(synth_config({**SMALL, "camera": {**SMALL["camera"],
+                                                          "model": "perspective"},
+                                      "render": {"noise": False}}))
+    assert 12.0 < scene.fold_radius_mm < 21.6  # inside the sensor's corners
+    image = render_linear(scene, 0)
+    assert image[:3, :3].max() == 0 and image[300, 450].min() > 0.2
+    obs = truth_observations(scene)
+    cam = scene.camera(0)
+    radius = np.linalg.norm(cam.px_to_mm(obs.uv_px) - cam.params[1:3], axis=-1)
+    assert radius.max() < scene.fold_radius_mm * 1.05

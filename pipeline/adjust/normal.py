@@ -17,6 +17,7 @@ import numpy as np
 import scipy.linalg
 
 from pipeline.adjust import geometry
+from pipeline.errors import ConvergenceError
 
 
 @dataclass(frozen=True)
@@ -107,6 +108,17 @@ class Normals:
         self.bp = scatter_points(matvec(jp_t, lin.lw), layout)
         self.bp += lin.prior_w * lin.prior_lw
         self.wt = jp_t @ lin.jr  # N_pr per observation (N, 3, k)
+
+    def check_points_determined(self):
+        """ConvergenceError for points whose rays are (nearly) parallel: a singular block."""
+        layout = self.layout
+        values = np.linalg.eigvalsh(self.npp[layout.point_free])
+        weak = values[:, 0] <= 1e-12 * values[:, 2]
+        if weak.any():
+            ids = [layout.point_ids[p] for p in np.flatnonzero(layout.point_free)[weak]]
+            raise ConvergenceError(f"points {', '.join(ids[:5])}{' ...' if len(ids) > 5 else ''} "
+                                   "cannot be intersected (their rays are parallel); leave them "
+                                   "out or add images from other positions")
 
     def diagonal(self):
         """Diagonals of N_rr and N_pp (P, 3): the step scale of the convergence test."""

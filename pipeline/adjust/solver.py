@@ -49,8 +49,8 @@ def _step_size(normals, layout, x_r, x_p, cost):
 
 def _trial(layout, state, normals, damping, free, cost):
     """(size, trial state, its linearisation) for one damping value; None if singular."""
-    reduced = normals.reduce(damping)
     try:
+        reduced = normals.reduce(damping)
         factor = reduced.factor(null_space(layout, state)[0] if free else None)
     except np.linalg.LinAlgError:
         return None
@@ -81,6 +81,8 @@ def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4, dampin
     cost, size = lin.cost, np.inf
     for iteration in range(1, max_iterations + 1):
         normals = Normals(layout, lin)
+        if iteration == 1:
+            normals.check_points_determined()
         while True:
             outcome = _trial(layout, state, normals, damping, free, cost)
             if outcome is not None:

@@ -79,6 +79,7 @@ def _residual_cofactors(layout, lin, m, qrp, qpp):
 
 def covariance(layout, state, lin, normals):
     """Cofactors at the solution; ConvergenceError naming the parameters if singular."""
+    normals.check_points_determined()
     reduced = normals.reduce(0.0)
     free = layout.datum_defect > 0
     h_r, h_p = null_space(layout, state) if free else (None, None)

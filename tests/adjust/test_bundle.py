@@ -9,6 +9,7 @@ from pipeline.adjust import adjust
 from pipeline.adjust.simulate import TRUTH_PARAMS, make_block, room_block, room_exteriors
 from pipeline.camera import PARAM_NAMES, rotation_matrix
 from pipeline.config import AdjustmentConfig
+from pipeline.errors import ConvergenceError
 from pipeline.io import Reference
 
 FAST = AdjustmentConfig(outlier_rejection=False)
@@ -171,3 +172,24 @@ def test_weighted_control_points(exact_block):
     assert out["check_points"]["n"] == len(ref.ids) - 100
     assert max(out["check_points"]["rms_mm"].values()) < 1e-5
 
+
+
+def test_warm_start_from_a_result(exact_block):
+    first = adjust(exact_block.observations, exact_block.reference, exact_block.camera, FAST)
+    again = adjust(exact_block.observations, exact_block.reference, exact_block.camera, FAST,
+                   initial=first)
+    assert again.iterations <= 2
+    np.testing.assert_allclose(again.camera_params("img04"), TRUTH_PARAMS, rtol=1e-8)
+
+
+def test_zero_baseline_is_a_convergence_error(exact_block):
+    """All stations at one place: no point can be intersected."""
+    ext = room_exteriors()
+    ext[:, :3] = ext[0, :3]
+    block = make_block(np.random.default_rng(0), exact_block.reference.xyz_m, ext, TRUTH_PARAMS,
+                       exact_block.camera)
+    with pytest.raises(ConvergenceError):  # from the start resections: the solution wanders
+        adjust(block.observations, block.reference, block.camera, FAST)
+    start = {"exteriors": dict(zip(block.image_names, ext))}  # exact: rays exactly parallel
+    with pytest.raises(ConvergenceError, match="points P.* cannot be intersected"):
+        adjust(block.observations, block.reference, block.camera, FAST, initial=start)

@@ -27,20 +27,23 @@ Python API (everything takes or returns SPEC units and frames):
         extra columns incidence_deg, diameter_px, minor_px.
     camera_truth(scene) -> dict                       the truth/camera.json mapping
     write_block(cfg, out_dir, *, jobs=None, log=None) -> Path   the whole block folder
+    write_truth(scene, out_dir)       the block without images (reference, config, truth/)
+    image_path(folder, name, render_cfg) -> Path; write_image(path, image, render_cfg)
+        write one rendered image as the block does (deterministic encoder settings).
     to_linear(image) -> float intensities in [0, 1] of a rendered uint8 / uint16 image.
 
 Command line: `fisheye synth CONFIG.yaml --out DIR` (pipeline.synth.command).
 """
 
-from pipeline.synth.block import render_image, write_block
+from pipeline.synth.block import render_image, write_block, write_truth
 from pipeline.synth.config import SynthConfig, load_synth_config, synth_config
 from pipeline.synth.render import render_linear
 from pipeline.synth.scene import Scene, build_scene
-from pipeline.synth.sensor import srgb_decode, srgb_encode, to_linear
+from pipeline.synth.sensor import image_path, srgb_decode, srgb_encode, to_linear, write_image
 from pipeline.synth.truth import camera_truth, truth_observations
 
 __all__ = [
-    "Scene", "SynthConfig", "build_scene", "camera_truth", "load_synth_config",
+    "Scene", "SynthConfig", "build_scene", "camera_truth", "image_path", "load_synth_config",
     "render_image", "render_linear", "srgb_decode", "srgb_encode", "synth_config",
-    "to_linear", "truth_observations", "write_block",
+    "to_linear", "truth_observations", "write_block", "write_image", "write_truth",
 ]

@@ -248,9 +248,9 @@ class Scene:
     def image_names(self):
         return tuple(s.name for s in self.stations)
 
-    def camera(self, index, channel="green", cfg_camera=None):
+    def camera(self, index, channel="green"):
         """Truth Camera of image `index`; red and blue scale c by 1 +/- chromatic_aberration."""
-        cam = cfg_camera or self.config.camera
+        cam = self.config.camera
         params = self.image_params[index].copy()
         scale = self.config.render.chromatic_aberration
         params[0] *= {"red": 1 + scale, "green": 1.0, "blue": 1 - scale}[channel]

@@ -48,6 +48,12 @@ class AdjustmentResult:
     warnings: list = field(default_factory=list)
     converged: bool = True
 
+    def __repr__(self):
+        return (f"AdjustmentResult({self.settings.mode}, {self.camera_cfg.model}, "
+                f"{self.layout.n_images} images, {self.layout.n_points} points, "
+                f"sigma0 {self.sigma0_px:.4g} px, {self.iterations} iterations, "
+                f"{len(self.outliers)} outliers)")
+
     @property
     def sigma0_px(self):
         return self.cov.s0 * self.settings.sigma_px

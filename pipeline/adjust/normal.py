@@ -14,7 +14,6 @@ product each, so the cost is linear in the number of points (and quadratic in th
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from pipeline.adjust import geometry
 from pipeline.errors import ConvergenceError
@@ -189,21 +188,24 @@ def equilibrated(s, null_space=None):
 
 
 class Factor:
-    """Cholesky factor of the equilibrated S (see `equilibrated`)."""
+    """Cholesky factor L of the equilibrated S (see `equilibrated`), kept as L^-1: solving
+    is then two matrix products, and numpy alone suffices (no scipy import at start-up)."""
 
     def __init__(self, s, null_space=None):
         scaled, self.d = equilibrated(s, null_space)
-        self.cho = scipy.linalg.cho_factor(scaled, lower=True, check_finite=False)
-        if not np.isfinite(self.cho[0]).all():
+        lower = np.linalg.cholesky(scaled)  # LinAlgError unless positive definite
+        if not np.isfinite(lower).all():
             raise np.linalg.LinAlgError("factor is not finite")
+        self.pivots = np.diag(lower) ** 2
+        self.lower_inv = np.linalg.inv(lower)
 
     def solve(self, rhs):
         d = self.d.reshape((-1,) + (1,) * (np.ndim(rhs) - 1))
-        return d * scipy.linalg.cho_solve(self.cho, d * rhs, check_finite=False)
+        return d * (self.lower_inv.T @ (self.lower_inv @ (d * rhs)))
 
     def inverse(self):
-        return self.solve(np.eye(len(self.d)))
+        return self.d[:, None] * (self.lower_inv.T @ self.lower_inv) * self.d[None, :]
 
     def smallest_pivot(self):
         """min L_ii^2: an upper bound of the smallest eigenvalue, ~0 when S is singular."""
-        return float(np.min(np.diag(self.cho[0]) ** 2))
+        return float(self.pivots.min())

@@ -58,24 +58,44 @@ def dcorrection_dap(b):
     return np.stack([np.stack(row_x, -1), np.stack(row_y, -1)], -2)
 
 
+def _solve_2x2(jac, rhs):
+    """Batched closed-form solve of (..., 2, 2) systems; zero where singular."""
+    a, b = jac[..., 0, 0], jac[..., 0, 1]
+    c, d = jac[..., 1, 0], jac[..., 1, 1]
+    det = a * d - b * c
+    ok = np.abs(det) > 1e-300
+    safe = np.where(ok, det, 1.0)
+    x = (d * rhs[..., 0] - b * rhs[..., 1]) / safe
+    y = (a * rhs[..., 1] - c * rhs[..., 0]) / safe
+    return np.where(ok[..., None], np.stack([x, y], axis=-1), 0.0)
+
+
 def remove_correction(xy_reduced, params, max_iter=50, tol_mm=1e-10):
     """Solve b + correction(b) = xy_reduced for b by Newton's method.
 
     Returns (b, converged): converged is False where the step did not fall below tol_mm
     within max_iter iterations (the value there is the last iterate, not to be trusted).
+    Points stop iterating once converged, so one hard point does not slow the others.
     """
     target = np.asarray(xy_reduced, dtype=float)
     params = np.asarray(params, dtype=float)
+    shape = np.broadcast_shapes(target.shape[:-1], params.shape[:-1])
+    target = np.broadcast_to(target, shape + (2,)).reshape(-1, 2)
+    params = np.broadcast_to(params, shape + (params.shape[-1],)).reshape(-1, params.shape[-1])
     b = target - correction(target, params)
-    converged = np.zeros(target.shape[:-1], dtype=bool)
+    converged = np.zeros(len(target), dtype=bool)
+    active = np.arange(len(target))
     for _ in range(max_iter):
-        residual = b + correction(b, params) - target
-        jac = dcorrection_db(b, params) + np.eye(2)
-        step = np.linalg.solve(jac, residual[..., None])[..., 0]
+        bb, pp = b[active], params[active]
+        residual = bb + correction(bb, pp) - target[active]
+        step = _solve_2x2(dcorrection_db(bb, pp) + np.eye(2), residual)
         step = np.where(np.isfinite(step), step, 0.0)
-        b = b - step
-        converged = np.linalg.norm(step, axis=-1) < tol_mm
-        if converged.all():
+        b[active] = bb - step
+        done = np.linalg.norm(step, axis=-1) < tol_mm
+        converged[active[done]] = True
+        active = active[~done]
+        if not len(active):
             break
     final = np.linalg.norm(b + correction(b, params) - target, axis=-1)
-    return b, converged & (final < tol_mm)
+    ok = converged & (final < tol_mm)
+    return b.reshape(shape + (2,)), ok.reshape(shape)

@@ -17,6 +17,8 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
+from pipeline.camera import project_with_jacobians
+
 
 def ray_grid(max_incidence_deg, n_rings=35, n_azimuths=36):
     """Unit rays (N, 3) in the SPEC camera frame (looking along -z), incidence 0..max."""
@@ -96,6 +98,33 @@ def held_out_error(fit, scenario):
     dist = np.linalg.norm(uv - scenario.held_uv, axis=-1)[ok]
     return HeldOutError(float(np.sqrt(np.mean(dist**2))) if dist.size else float("nan"),
                         float(dist.max()) if dist.size else float("nan"), n, int((~ok).sum()))
+
+
+def predicted_grid_rms(camera, estimated, covariance, max_incidence_deg):
+    """(RMS, dof): the grid RMS distance that a parameter covariance predicts after the best
+    rotation, and the effective degrees of freedom of its square (Satterthwaite).
+
+    camera: the fitted pipeline.camera.Camera; estimated: indices (k,) into PARAM_NAMES of the
+    estimated parameters; covariance: their (k, k) covariance in SPEC units. Linearised: the
+    pixel Jacobian of the grid with respect to the parameters, less its projection on the
+    three rotation directions (the alignment absorbs those), propagated:
+    sqrt(trace(E C E^T) / n_rays). The squared grid RMS of one fit is then a weighted sum of
+    chi-square variables with weights the eigenvalues l of E C E^T; dof = (sum l)^2 / sum l^2.
+    """
+    rays = ray_grid(max_incidence_deg)
+    _, ok, dq_dparams, dq_dpoint = project_with_jacobians(camera.model, rays, camera.params)
+    rays, to_px = rays[ok], np.array([1.0, -1.0])[:, None] / camera.pixel_size_mm
+    j_p = (to_px * dq_dparams[ok][..., estimated]).reshape(-1, len(estimated))
+    # A small rotation turns a ray r into r + theta x r: d(ray)/d(theta) = -[r]x.
+    cross = np.zeros((len(rays), 3, 3))
+    cross[:, 0, 1], cross[:, 0, 2], cross[:, 1, 2] = -rays[:, 2], rays[:, 1], -rays[:, 0]
+    cross -= np.swapaxes(cross, 1, 2)
+    j_r = (to_px * (dq_dpoint[ok] @ -cross)).reshape(-1, 3)
+    q, _ = np.linalg.qr(j_r)
+    e = j_p - q @ (q.T @ j_p)
+    weights = np.clip(np.linalg.eigvals((e.T @ e) @ covariance).real, 0.0, None)
+    rms = float(np.sqrt(weights.sum() / len(rays)))
+    return rms, float(weights.sum() ** 2 / max((weights**2).sum(), 1e-300))
 
 
 def truth_lens(camera):

@@ -9,6 +9,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.stats import chi2
 
 from bench.peers import opencv_fisheye, opencv_omnidir, ours, scipy_baseline
 from bench.peers.accuracy import GridError, HeldOutError, grid_error, grid_limit_deg, held_out_error
@@ -140,6 +141,16 @@ def _accuracy(records, scenario, method, key):
                            if r.fit.ok])
 
 
+def ratio_band(dofs, level=0.95):
+    """Central `level` interval of (observed / predicted grid RMS) over several fits whose
+    squared RMS carry `dofs` effective degrees of freedom each: sqrt(chi2_nu / nu)."""
+    nu = float(np.nansum(dofs))
+    if not nu > 0:
+        return float("nan"), float("nan")
+    tail = (1 - level) / 2
+    return tuple(float(np.sqrt(chi2.ppf(q, nu) / nu)) for q in (tail, 1 - tail))
+
+
 def _best(records, scenario, method_names, key):
     values = [_accuracy(records, scenario, m, key) for m in method_names]
     return min(values, key=lambda v: v if np.isfinite(v) else np.inf)
@@ -149,13 +160,14 @@ def goal_rows(records):
     """Per scenario: is ours more accurate than the OpenCV calibrators (scipy fits our model
     to the same minimum: equal accuracy is expected there), >= 5x faster than scipy from the
     same start, no slower than cv2.fisheye end to end, and consistent with its own covariance
-    (parameter z-scores (estimate - truth) / std with RMS ~ 1)?"""
+    (the grid RMS its parameter covariance predicts; parameter z-scores (estimate - truth) /
+    std with RMS ~ 1)?"""
     rows = []
     opencv = (opencv_fisheye.METHOD, opencv_omnidir.METHOD)
     for scenario in dict.fromkeys(r.scenario for r in records):
         mine = [r for r in _select(records, scenario, ours.METHOD) if r.fit.ok]
         if not mine:
-            rows.append([scenario] + ["ours failed"] * 6)
+            rows.append([scenario] + ["ours failed"] * 7)
             continue
         grid = _accuracy(records, scenario, ours.METHOD, "grid")
         held = _accuracy(records, scenario, ours.METHOD, "held")
@@ -166,6 +178,10 @@ def goal_rows(records):
         speedup = _wall(records, scenario, scipy_baseline.METHOD) / from_start
         vs_fisheye = _wall(records, scenario, opencv_fisheye.METHOD) / _wall(
             records, scenario, ours.METHOD)
+        predicted = quadratic_mean([r.fit.extra.get("predicted_grid_rms_px", np.nan)
+                                    for r in mine])
+        ratio = grid / predicted
+        low, high = ratio_band([r.fit.extra.get("predicted_grid_dof", np.nan) for r in mine])
         z = np.concatenate([r.fit.extra["z"] for r in mine])
         z_rms = float(np.sqrt(np.mean(z**2))) if z.size else float("nan")
 
@@ -178,6 +194,8 @@ def goal_rows(records):
             f"{num(grid)} vs {num(scipy_grid)}",
             f"{num(speedup)}x: {verdict(speedup >= 5)}",
             f"{num(vs_fisheye)}x: {verdict(vs_fisheye >= 1)}",
+            f"{num(grid)} vs {num(predicted)}, ratio {num(ratio, 2)} (95 % band "
+            f"{num(low, 2)}..{num(high, 2)}): {verdict(low <= ratio <= high)}",
             f"{num(z_rms)} (n={z.size}): {verdict(0.6 <= z_rms <= 1.5)}",
         ])
     return rows
@@ -186,7 +204,7 @@ def goal_rows(records):
 GOAL_HEADERS = ("scenario", "grid RMS px: ours vs best OpenCV",
                 "held-out RMS px: ours vs best OpenCV", "grid RMS px: ours vs scipy (same model)",
                 "speed vs scipy, same start (>= 5x)", "speed vs cv2.fisheye, end to end (>= 1x)",
-                "parameter z-score RMS (~1)")
+                "grid RMS px: ours vs predicted by its covariance", "parameter z-score RMS (~1)")
 
 
 def goal_table(records):

@@ -11,6 +11,7 @@ import dataclasses
 
 import numpy as np
 
+from bench.peers.accuracy import grid_limit_deg, predicted_grid_rms
 from bench.peers.result import REPEATS, Fit, camera_projections, failed, rms_per_coordinate, timed
 from bench.peers.scenario import NOMINAL_C_MM
 from pipeline.camera import PARAM_NAMES, Camera, project_object
@@ -48,6 +49,22 @@ def parameter_z_scores(result_json, truth_params):
     return np.array(z)
 
 
+def parameter_covariance(result):
+    """(indices into PARAM_NAMES, (k, k) covariance s0^2 Q) of the common camera parameters,
+    or None where the result does not expose its cofactors (results.json holds only the
+    standard deviations and the strong correlations)."""
+    try:
+        layout, cov = result.layout, result.cov
+        offset = 6 * layout.n_images
+        block = cov.variance_factor * cov.m[offset:, offset:]
+        labels = layout.cam_labels
+    except AttributeError:
+        return None
+    if any(image is not None for _, image in labels):
+        return None  # per-image parameters: no single lens to predict
+    return np.array([PARAM_NAMES.index(name) for name, _ in labels]), block
+
+
 def fit(scenario, repeats=REPEATS, parameters=PARAM_NAMES, method=METHOD, starts=None):
     """Our calibration from its own start values (timed end to end, like the OpenCV calls);
     with `starts` (n_images, 6) also timed from those, the scipy baseline's start."""
@@ -77,6 +94,10 @@ def fit(scenario, repeats=REPEATS, parameters=PARAM_NAMES, method=METHOD, starts
     extra = {"sigma0_px": float(result.sigma0_px), "iterations": summary.get("iterations"),
              "outliers": len(summary.get("outliers", [])),
              "z": parameter_z_scores(summary, scenario.truth.params).tolist()}
+    covariance = parameter_covariance(result)
+    if covariance is not None:
+        extra["predicted_grid_rms_px"], extra["predicted_grid_dof"] = predicted_grid_rms(
+            fitted, *covariance, grid_limit_deg(scenario.spec.fov_deg))
     if starts is not None:
         extra["wall_from_start_s"] = wall_from_start
     if not result.converged:

@@ -5,7 +5,13 @@ import numpy as np
 import pytest
 
 from bench.peers import opencv_fisheye
-from bench.peers.accuracy import grid_error, grid_limit_deg, ray_grid, truth_lens
+from bench.peers.accuracy import (
+    grid_error,
+    grid_limit_deg,
+    predicted_grid_rms,
+    ray_grid,
+    truth_lens,
+)
 from bench.peers.result import to_opencv_frame
 from bench.peers.scenario import SENSOR, make_scenario
 from pipeline.camera import Camera, incidence_angle, parameter_vector
@@ -63,3 +69,21 @@ def test_rays_beyond_90_degrees_fail_for_cv2_fisheye():
     alpha = np.degrees(incidence_angle(ray_grid(94.0)))
     assert err.n_failed == int((alpha >= 90.0).sum()) > 0
     assert err.max_ok_incidence_deg < 90.0 and err.max_px < 1e-6
+
+
+def test_covariance_prediction_matches_monte_carlo(truth):
+    # Draw lens errors from a covariance; the aligned grid RMS must average to the prediction.
+    rng = np.random.default_rng(5)
+    estimated = np.array([0, 1, 2, 3])  # c, x0, y0, A1
+    std = np.array([2e-4, 3e-4, 3e-4, 2e-7])
+    corr = np.array([[1, 0.3, 0, 0.5], [0.3, 1, 0, 0], [0, 0, 1, 0], [0.5, 0, 0, 1.0]])
+    cov = corr * np.outer(std, std)
+    predicted, dof = predicted_grid_rms(truth, estimated, cov, 94.0)
+    squares = []
+    for draw in rng.multivariate_normal(np.zeros(4), cov, size=40):
+        params = truth.params.copy()
+        params[estimated] += draw
+        err = grid_error(truth_lens(Camera(truth.model, *SENSOR, params)), truth, 94.0)
+        squares.append(err.rms_px**2)
+    assert 1.0 <= dof <= 4.0
+    assert np.sqrt(np.mean(squares)) == pytest.approx(predicted, rel=0.25)

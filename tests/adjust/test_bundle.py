@@ -7,7 +7,7 @@ import pytest
 
 from pipeline.adjust import adjust
 from pipeline.adjust.simulate import TRUTH_PARAMS, make_block, room_block, room_exteriors
-from pipeline.camera import PARAM_NAMES, rotation_matrix
+from pipeline.camera import PARAM_NAMES, get_projection, rotation_matrix
 from pipeline.config import AdjustmentConfig
 from pipeline.errors import ConvergenceError
 from pipeline.io import Reference
@@ -193,3 +193,20 @@ def test_zero_baseline_is_a_convergence_error(exact_block):
     start = {"exteriors": dict(zip(block.image_names, ext))}  # exact: rays exactly parallel
     with pytest.raises(ConvergenceError, match="points P.* cannot be intersected"):
         adjust(block.observations, block.reference, block.camera, FAST, initial=start)
+
+
+@pytest.mark.parametrize("model", ["perspective", "equidistant", "orthographic",
+                                   "stereographic"])
+def test_exact_recovery_for_every_model(model):
+    rng = np.random.default_rng(8)
+    camera = dataclasses.replace(room_block(rng).camera, model=model)
+    points = room_block(rng, n_points=300).reference.xyz_m
+    limit = {"perspective": 75.0, "orthographic": 85.0}.get(model, 95.0)
+    # The paper's distortion is that of a 16 mm image radius: rescale it to this model's.
+    r_max = min(get_projection(model).radius(np.radians(limit), 8.0), 21.6)
+    truth = TRUTH_PARAMS.copy()
+    truth[3:6] *= (16.0 / r_max) ** np.array([2, 4, 6])
+    truth[6:8] *= 16.0 / r_max
+    block = make_block(rng, points, room_exteriors(), truth, camera, max_incidence_deg=limit)
+    result = adjust(block.observations, block.reference, camera, FAST)
+    np.testing.assert_allclose(result.camera_params("img05"), truth, rtol=1e-8)

@@ -10,7 +10,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pipeline.adjust.geometry import rotation_from_vector
-from pipeline.adjust.statistics import check_point_differences, correlations, reduced_labels
+from pipeline.adjust.statistics import (
+    check_point_differences,
+    correlations,
+    normalised_residuals,
+    reduced_labels,
+)
 from pipeline.camera import PARAM_INDEX, PARAM_NAMES, angles_from_matrix, rad_to_gon
 
 EXTERIOR_NAMES = ("X0", "Y0", "Z0", "omega", "phi", "kappa")
@@ -97,9 +102,20 @@ class AdjustmentResult:
         return mask
 
     @property
+    def used_rows(self):
+        """(n_used,) rows of the caller's observations that were used, in input order; the
+        residuals below are aligned with them."""
+        return self.layout.obs_source[self._input_order]
+
+    @property
     def residuals_px(self):
         """(n_used, 2) observed - computed u, v of the used observations, in input order."""
         return self.lin.residual_px[self._input_order]
+
+    @property
+    def normalized_residuals(self):
+        """(n_used,) data-snooping statistic w of each used observation (max over u, v)."""
+        return normalised_residuals(self.lin, self.cov).max(1)[self._input_order]
 
     @property
     def removed(self):

@@ -210,3 +210,20 @@ def test_exact_recovery_for_every_model(model):
     block = make_block(rng, points, room_exteriors(), truth, camera, max_incidence_deg=limit)
     result = adjust(block.observations, block.reference, camera, FAST)
     np.testing.assert_allclose(result.camera_params("img05"), truth, rtol=1e-8)
+
+
+def test_check_points_after_free_network(exact_block):
+    """Check points whose reference coordinates are 5 mm off in X: the similarity transform
+    fitted on the other points shows exactly that offset, the rest agree."""
+    ref = exact_block.reference
+    roles = tuple("check" if i % 7 == 0 else "control" for i in range(len(ref.ids)))
+    xyz = ref.xyz_m.copy()
+    xyz[np.array(roles) == "check", 0] += 0.005
+    ref = Reference(ref.ids, xyz, ref.sigma_m, roles)
+    out = adjust(exact_block.observations, ref, exact_block.camera, FAST).to_json()
+    checks = out["check_points"]
+    assert checks["n"] == roles.count("check") and checks["transform"] == "similarity"
+    assert checks["fitted_on"] == len(roles) - roles.count("check")
+    assert checks["rms_mm"]["X"] == pytest.approx(5.0, abs=1e-6)
+    assert checks["rms_mm"]["Y"] < 1e-6 and checks["rms_mm"]["Z"] < 1e-6
+    assert checks["points"]["P7"]["dX"] == pytest.approx(-5.0, abs=1e-6)

@@ -31,6 +31,9 @@ def test_finds_five_gross_errors_without_false_removal():
     assert all(o["normalized_residual"] > 3.29 for o in result.outliers)
     assert not result.used[[i for i, k in enumerate(zip(obs.images, obs.ids)) if k in bad]].any()
     assert result.used.sum() == len(obs) - 5
+    assert np.array_equal(np.flatnonzero(result.used), result.used_rows)
+    assert len(result.residuals_px) == len(result.used_rows) == len(result.normalized_residuals)
+    assert result.normalized_residuals.max() < 3.29
     np.testing.assert_allclose(result.camera_params("img00")[0], TRUTH_PARAMS[0], atol=1e-3)
     out = result.to_json()
     assert {(o["image"], o["id"]) for o in out["outliers"]} == bad

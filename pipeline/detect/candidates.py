@@ -79,8 +79,9 @@ def components(mask, min_area, max_area, min_fill=0.35):
 
 
 def surround(sig, centre, shape, inner=1.3, outer=1.75):
-    """Levels of the disc core and of a ring around it: (core p50, ring p50, ring p90) or
-    None if the ring leaves the image."""
+    """Levels of the disc core and of a ring around it: (core mean, ring mean, ring spread)
+    with the spread 2.56 x the ring's std (the 10-90 % range of a normal spread), or None
+    if the ring leaves the image."""
     h, w = sig.shape
     semi = 1.0 / np.sqrt(np.linalg.eigvalsh(shape).min())
     half = int(np.ceil(outer * semi)) + 1
@@ -97,5 +98,4 @@ def surround(sig, centre, shape, inner=1.3, outer=1.75):
         core = patch.ravel()[[rho2.argmin()]]
     if ring.size < 6:
         return None
-    lo, mid, hi = np.percentile(ring, [10, 50, 90])
-    return float(np.median(core)), float(mid), float(hi), float(lo)
+    return float(core.mean()), float(ring.mean()), 2.56 * float(ring.std())

@@ -102,12 +102,12 @@ def _surround_reason(sig, c):
     levels = cand.surround(sig, c.centre, c.shape)
     if levels is None:
         return "too close to the image border"
-    core, mid, hi, lo = levels
-    if core - mid <= 0:
+    core, ring, spread = levels
+    if core - ring <= 0:
         return "not brighter than its surround"
     # The surround of a disc is one flat level (the black square, or the paper of a dark
     # dot): its spread must be small against the disc's contrast.
-    if hi - lo > 0.5 * (core - mid):
+    if spread > 0.5 * (core - ring):
         return "surround not uniform (not a target disc)"
     return ""
 

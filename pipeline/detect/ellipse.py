@@ -252,8 +252,9 @@ def _gauss_newton(theta, free, xs, ys, values, semi, max_iter, tol_px, huber):
         r_new = values - v_new
         c_new = float(np.sum(weights * r_new * r_new))
         if c_new <= cost:
-            # Huber weights from a robust scale of the new residuals.
-            scale = 1.4826 * np.median(np.abs(r_new)) + 1e-9
+            # Huber weights from a robust scale of the new residuals (mean absolute
+            # residual: as robust as needed here and much cheaper than a median).
+            scale = 1.2533 * np.mean(np.abs(r_new)) + 1e-9
             weights = np.minimum(1.0, huber * scale / (np.abs(r_new) + 1e-12))
             theta, jac, res = trial, j_new, r_new
             cost = float(np.sum(weights * res * res))

@@ -8,6 +8,7 @@ noise, and optional sRGB encoding to 8 bit. The true centre is H (0, 0).
 
 import cv2
 import numpy as np
+import tifffile
 
 WHITE, BLACK, WALL = 0.9, 0.05, 0.5
 
@@ -109,3 +110,14 @@ def render(size_hw, targets, *, supersample=6, blur_px=0.6, noise=0.005, srgb=Tr
         return img.astype(np.float32)
     enc = np.where(img <= 0.0031308, 12.92 * img, 1.055 * img ** (1 / 2.4) - 0.055)
     return np.round(enc * 255).astype(np.uint8)
+
+
+def write_dng(path, mosaic, black=64, white=4095):
+    """A minimal DNG of a 2x2 RGGB Bayer mosaic (uint16) with the tags LibRaw needs."""
+    tags = [(50706, "B", 4, (1, 4, 0, 0), True), (50707, "B", 4, (1, 1, 0, 0), True),
+            (33421, "H", 2, (2, 2), True), (33422, "B", 4, (0, 1, 1, 2), True),
+            (50717, "I", 1, white, True), (50714, "H", 1, black, True),
+            (50708, "s", 0, "Test Cam", True), (271, "s", 0, "Test", True),
+            (272, "s", 0, "Cam", True)]
+    tifffile.imwrite(path, mosaic, photometric=32803, compression=None, subfiletype=0,
+                     extratags=tags, metadata=None)

@@ -102,3 +102,25 @@ def test_dark_dots_on_white_paper():
     # The same image read with the wrong polarity finds no dots.
     assert not any(np.hypot(*(uv - d.uv_px).T).min() < 0.5
                    for d in detect(img, TargetsConfig()).accepted)
+
+
+def test_raw_mosaic_measured_on_green_photosites(tmp_path):
+    """A DNG whose red and blue sites hold a different, shifted scene: only the green sites
+    may enter the centre, so the centres are those of the green scene."""
+    from pipeline.detect.imageio import read_green
+    from tests.detect.disc_render import write_dng
+
+    rng = np.random.default_rng(12)
+    targets = layout(rng, coded=False, rows=1)
+    green = render((150, 600), targets, rng=rng, srgb=False, supersample=6)
+    shifted = np.roll(green, (1, 2), axis=(0, 1))  # what red/blue would wrongly contribute
+    mosaic = shifted.copy()
+    sites = np.zeros(green.shape, bool)
+    sites[0::2, 1::2] = sites[1::2, 0::2] = True
+    mosaic[sites] = green[sites]
+    write_dng(tmp_path / "scene.dng", np.round(64 + mosaic * 4031).astype(np.uint16))
+    det = detect(read_green(tmp_path / "scene.dng"), CFG)
+    uv, _ = truth(targets)
+    err, _ = nearest(det, uv)
+    assert np.all(err < 0.1), err
+    assert np.sqrt(np.mean(err[1:] ** 2)) < 0.04

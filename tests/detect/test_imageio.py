@@ -3,21 +3,10 @@
 import cv2
 import numpy as np
 import pytest
-import tifffile
 
 from pipeline.detect.imageio import from_array, linear_to_srgb8, read_green, srgb_to_linear
 from pipeline.errors import InputError
-
-
-def write_dng(path, mosaic, black=64, white=4095):
-    """A minimal DNG of a 2x2 RGGB Bayer mosaic (uint16) with the tags LibRaw needs."""
-    tags = [(50706, "B", 4, (1, 4, 0, 0), True), (50707, "B", 4, (1, 1, 0, 0), True),
-            (33421, "H", 2, (2, 2), True), (33422, "B", 4, (0, 1, 1, 2), True),
-            (50717, "I", 1, white, True), (50714, "H", 1, black, True),
-            (50708, "s", 0, "Test Cam", True), (271, "s", 0, "Test", True),
-            (272, "s", 0, "Cam", True)]
-    tifffile.imwrite(path, mosaic, photometric=32803, compression=None, subfiletype=0,
-                     extratags=tags, metadata=None)
+from tests.detect.disc_render import write_dng
 
 
 def test_srgb_round_trip_and_known_values():

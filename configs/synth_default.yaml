@@ -24,10 +24,10 @@ camera:                       # the truth camera (SPEC section 2)
   A1: 1.46e-05
   A2: 1.845e-06
   A3: -5.075e-09
-  B1: 1.2e-05
-  B2: -8.0e-06
-  C1: 1.0e-04
-  C2: -5.0e-05
+  B1: 2.4e-06
+  B2: -1.6e-06
+  C1: 2.0e-05
+  C2: -1.0e-05
   field_of_view_deg: 180.0    # switch: 190 (with model: equidistant) for the 190-degree lens
   drift: false                # switch: image-variant c, x0, y0 (paper Table 5)
   drift_c_mm: 0.020

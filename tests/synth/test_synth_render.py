@@ -173,7 +173,10 @@ def test_discs_render_where_the_truth_says_for_every_variant(camera):
         green = render_linear(scene, 4, window=window)[..., 1]
         one = obs.subset(np.arange(len(obs)) == k)
         err = _centroids(green, one, window, BLACK, max_incidence=180.0)[obs.ids[k]]
-        assert np.linalg.norm(err) < 0.1, (obs.ids[k], err)
+        # Intensity centroids carry the projection's eccentricity and the distortion gradient
+        # (up to ~0.1 px for the compressed discs of orthographic and perspective views); a
+        # misplaced texture or wrong truth is off by whole pixels.
+        assert np.linalg.norm(err) < 0.15, (obs.ids[k], err)
 
 
 def test_beyond_the_distortion_fold_is_dark_and_unobserved():

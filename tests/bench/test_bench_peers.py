@@ -53,3 +53,16 @@ def test_tables_render_every_method(small):
     recs = [compare.evaluate(small, fit)]
     table = compare.accuracy_table(recs)
     assert "scipy least_squares" in table and "1/1" in table
+
+
+@pytest.mark.slow
+def test_accuracy_goals_hold_on_the_190_degree_lens():
+    """The accuracy claims of docs/benchmarks.md (timings are not asserted: shared machine)."""
+    records = compare.run(scenarios=("equisolid 190",))
+    rows = {row[0]: row for row in compare.accuracy_rows(records, "equisolid 190")}
+    assert all(row[1] == "3/3" for row in rows.values())
+    goal = compare.goal_rows(records)[0]
+    assert goal[1].endswith("yes") and goal[2].endswith("yes")  # grid and held-out vs OpenCV
+    assert goal[6].endswith("yes") and goal[7].endswith("yes")  # covariance consistency
+    fisheye = [r for r in records if r.fit.method == opencv_fisheye.METHOD]
+    assert all(r.grid.n_failed > 0 and r.grid.max_ok_incidence_deg < 90 for r in fisheye)

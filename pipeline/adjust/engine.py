@@ -4,11 +4,14 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from pipeline.adjust.prepare import min_points, prepare
-from pipeline.adjust.problem import subset_layout
+from pipeline.adjust.problem import subset_layout, with_parameters
 from pipeline.adjust.results import AdjustmentResult
 from pipeline.adjust.snooping import removable, select
 from pipeline.adjust.solver import levenberg_marquardt
 from pipeline.adjust.statistics import covariance, normalised_residuals
+from pipeline.errors import ConvergenceError
+
+STAGE_ONE = ("c", "x0", "y0")
 
 
 def _start(initial):
@@ -20,15 +23,24 @@ def _start(initial):
             "params": {n: initial.camera_params(n) for n in images}}
 
 
+def _first_stage(layout, state, settings):
+    """Start values of the camera: from the nominal camera, first estimate only c, x0, y0 (one
+    common set), then everything. Distortion and per-image parameters, freed at once far from
+    the solution, make the iteration crawl along their correlations (c 20 % off, 4 images,
+    per-image interior took 140 iterations instead of 20). Only start values are needed, so
+    the first stage stops at 1 % of the precision; if it fails it changes nothing."""
+    first = tuple(n for n in STAGE_ONE if n in layout.estimated)
+    if not first or (first == layout.estimated and layout.interior == "common"):
+        return state, 0
+    try:
+        solved = levenberg_marquardt(with_parameters(layout, first), state,
+                                     settings.max_iterations, max(settings.tolerance, 1e-2))
+    except ConvergenceError:
+        return state, 0
+    return solved[0], solved[3].iterations
+
+
 def adjust(observations, reference, camera, settings, initial=None):
-    """See _adjust; BLAS runs single-threaded: the dense systems here are small, and
-    multi-threaded OpenBLAS on busy cores spins (one 370 x 370 Cholesky measured 1 s instead
-    of 1 ms)."""
-    with threadpool_limits(limits=1, user_api="blas"):
-        return _adjust(observations, reference, camera, settings, initial)
-
-
-def _adjust(observations, reference, camera, settings, initial=None):
     """Adjust io.Observations against an io.Reference with config.CameraConfig `camera` and
     config.AdjustmentConfig `settings`; `initial` optionally gives start values (a dict as in
     _start, or an earlier AdjustmentResult). Returns an AdjustmentResult.
@@ -36,8 +48,16 @@ def _adjust(observations, reference, camera, settings, initial=None):
     Raises InputError for unusable input and ConvergenceError when the iteration fails or the
     geometry cannot determine the unknowns.
     """
+    # BLAS single-threaded: the dense systems here are small, and a multi-threaded OpenBLAS
+    # on busy cores spins (one 370 x 370 Cholesky measured 1 s instead of 1 ms).
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _adjust(observations, reference, camera, settings, initial)
+
+
+def _adjust(observations, reference, camera, settings, initial):
     layout, state, warnings = prepare(observations, reference, camera, settings,
                                       _start(initial))
+    state, first = _first_stage(layout, state, settings) if initial is None else (state, 0)
 
     def solve(layout, state):
         state, lin, normals, info = levenberg_marquardt(
@@ -45,6 +65,7 @@ def _adjust(observations, reference, camera, settings, initial=None):
         return state, lin, covariance(layout, state, lin, normals), info.iterations
 
     state, lin, cov, iterations = solve(layout, state)
+    iterations += first
     outliers = []
     if settings.outlier_rejection:
         single_ray_ok = ~layout.point_free | layout.weighted

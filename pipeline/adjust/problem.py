@@ -147,6 +147,14 @@ def build_layout(model, sensor, settings, images, point_ids, roles, obs_image, o
                   image_pairs(obs_image, obs_point, point_free, n_img, n_pts))
 
 
+def with_parameters(layout, names, interior="common"):
+    """The layout estimating only the camera parameters `names` (a start-value stage)."""
+    estimated = tuple(n for n in PARAM_NAMES if n in names)
+    cam_index, labels = camera_unknowns(interior, estimated, layout.images)
+    return replace(layout, estimated=estimated, interior=interior, cam_index=cam_index,
+                   cam_labels=labels)
+
+
 def subset_layout(layout, keep):
     """The layout without the observations where `keep` is False (after data snooping)."""
     keep = np.asarray(keep, bool)

@@ -47,8 +47,15 @@ def _step_size(normals, layout, x_r, x_p, cost):
     return float(max(size.max(initial=0.0), point_size.max(initial=0.0)))
 
 
+def _predicted_decrease(normals, damping, x_r, x_p):
+    """Decrease of vTPv the linear model predicts for the damped step: dx.g + lambda dx.D.dx."""
+    d_r, d_p = normals.diagonal()
+    gain = x_r @ normals.br + (x_p * normals.bp).sum()
+    return float(gain + damping * (d_r @ x_r**2 + (d_p * x_p**2).sum()))
+
+
 def _trial(layout, state, normals, damping, free, cost):
-    """(size, trial state, its linearisation) for one damping value; None if singular."""
+    """(size, gain ratio, trial state, its linearisation) for one damping; None if singular."""
     try:
         reduced = normals.reduce(damping)
         factor = reduced.factor(null_space(layout, state)[0] if free else None)
@@ -57,17 +64,24 @@ def _trial(layout, state, normals, damping, free, cost):
     x_r, x_p = reduced.solve(factor)
     if not (np.isfinite(x_r).all() and np.isfinite(x_p).all()):
         return None
+    x_p = np.where(layout.point_free[:, None], x_p, 0.0)
     trial = state.updated(layout, x_r, x_p)
     if free:
         trial = to_start_values(layout, trial)
-    return _step_size(normals, layout, x_r, x_p, cost), trial, linearise(layout, trial)
+    trial_lin = linearise(layout, trial)
+    predicted = _predicted_decrease(normals, damping, x_r, x_p)
+    ratio = (cost - trial_lin.cost) / predicted if predicted > 0 else -1.0
+    return _step_size(normals, layout, x_r, x_p, cost), ratio, trial, trial_lin
 
 
 def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4, damping=1e-3):
     """Iterate to convergence; returns (state, linearisation, normals, SolveInfo).
 
-    Raises ConvergenceError with its reason when the iteration limit is reached or no
-    damping makes the cost decrease.
+    The damping follows Nielsen (1999): after a step with gain ratio rho (actual over
+    predicted decrease) it is scaled by max(1/10, 1 - (2 rho - 1)^3) (Nielsen: 1/3; 1/10
+    reaches Gauss-Newton sooner on well-posed blocks), after a failure raised by a factor
+    that doubles each time. Raises ConvergenceError with its reason when the
+    iteration limit is reached or no damping makes the cost decrease.
     """
     free = layout.datum_defect > 0
     if free:
@@ -83,15 +97,17 @@ def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4, dampin
         normals = Normals(layout, lin)
         if iteration == 1:
             normals.check_points_determined()
+        raise_by = 2.0
         while True:
             outcome = _trial(layout, state, normals, damping, free, cost)
             if outcome is not None:
-                size, trial, trial_lin = outcome
+                size, ratio, trial, trial_lin = outcome
                 if trial_lin.cost <= cost:
                     break
                 if size < tolerance:  # no better point within rounding: done
                     return state, lin, normals, SolveInfo(iteration, True, "step", cost)
-            damping *= 10.0
+            damping *= raise_by
+            raise_by *= 2.0
             if damping > MAX_DAMPING:
                 raise ConvergenceError(
                     f"the adjustment stalled after {iteration} iterations (no damping lowers "
@@ -103,7 +119,7 @@ def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4, dampin
         # damped step is small because of the damping.
         relative = min(tolerance**2 * _s0(layout, cost) ** 2, MAX_RELATIVE_DECREASE)
         flat = damping <= 1.0 and decrease <= relative * cost
-        damping = max(damping * 0.1, 1e-12)
+        damping = max(damping * max(0.1, 1.0 - (2.0 * ratio - 1.0) ** 3), 1e-12)
         if size < tolerance or flat:
             reason = "step" if size < tolerance else "cost"
             return state, lin, Normals(layout, lin), SolveInfo(iteration, True, reason, cost)

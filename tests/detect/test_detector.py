@@ -124,3 +124,37 @@ def test_raw_mosaic_measured_on_green_photosites(tmp_path):
     err, _ = nearest(det, uv)
     assert np.all(err < 0.1), err
     assert np.sqrt(np.mean(err[1:] ** 2)) < 0.04
+
+
+def test_large_discs_and_a_dense_marker_surround():
+    rng = np.random.default_rng(13)
+    targets = [(homography((110, 110), 60, 20, 10, 5), None),
+               (homography((330, 90), 40, 50, 100, -10), 7)]
+    img = render((420, 460), targets, rng=rng, supersample=4)
+    det = detect(img, CFG)
+    uv, ids = truth(targets)
+    err, k = nearest(det, uv)
+    assert np.all(err < 0.03), err
+    assert [det.accepted[i].marker_id for i in k] == ids
+    assert len(det.accepted) == 2
+
+
+def test_marker_disc_assignment_reasons():
+    from pipeline.detect.coded import Marker, assign_discs, marker_corners_local
+
+    def marker(marker_id, centre_px, px_per_d=10.0):
+        local = marker_corners_local(5.0, 4.5)
+        h = np.array([[px_per_d, 0, centre_px[0]], [0, -px_per_d, centre_px[1]], [0, 0, 1.0]])
+        corners = local * [px_per_d, -px_per_d] + centre_px
+        return Marker(marker_id, corners, h, px_per_d)
+
+    discs = np.array([[100.0, 100.0], [300.0, 100.0]])
+    markers = [marker(1, (100.5, 100.0)), marker(2, (99.0, 101.0)), marker(3, (300, 102)),
+               marker(4, (500, 100))]
+    pick, reasons = assign_discs(markers, discs, np.array([10.0, 10.0]))
+    assert list(pick) == [-1, -1, 1, -1]
+    assert reasons == ["disc claimed by two markers", "disc claimed by two markers", "",
+                       "marker without a disc"]
+    # A disc of the wrong size for its marker (a module, a stray blob) is not its disc.
+    pick, reasons = assign_discs(markers[2:3], discs, np.array([10.0, 30.0]))
+    assert list(pick) == [-1] and reasons == ["marker without a disc"]

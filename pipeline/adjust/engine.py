@@ -82,7 +82,9 @@ def _adjust(observations, reference, camera, settings, initial):
             state, lin, cov, more = solve(layout, state)
             iterations += more
         else:
-            warnings.add(f"data snooping stopped after {settings.snooping_rounds} rounds with "
-                         "suspect observations left; raise adjustment.snooping_rounds")
+            if (normalised_residuals(lin, cov).max(1) > settings.critical_value).any():
+                warnings.add(f"data snooping stopped after {settings.snooping_rounds} rounds "
+                             "with suspect observations left; raise "
+                             "adjustment.snooping_rounds")
     return AdjustmentResult(layout, state, cov, lin, settings, camera, reference, iterations,
                             len(observations), outliers, list(warnings))

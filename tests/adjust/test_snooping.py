@@ -46,3 +46,13 @@ def test_false_alarm_rate_is_about_alpha0():
     coordinates = 2 * len(block.observations)
     assert len(result.outliers) <= 0.004 * coordinates  # expected 0.1 %, a few at most
     assert 0.9 < result.sigma0_px / 0.1 < 1.1
+
+
+def test_snooping_rounds_limit_is_reported():
+    rng = np.random.default_rng(21)
+    block = room_block(rng, noise_px=0.07, n_points=160)
+    obs, bad = with_gross_errors(block, rng, 5, 3.0, 20.0)
+    settings = AdjustmentConfig(sigma_px=0.1, snooping_rounds=1)
+    result = adjust(obs, block.reference, block.camera, settings)
+    assert 0 < len(result.outliers) < 5
+    assert any("snooping_rounds" in w for w in result.warnings)

@@ -24,6 +24,10 @@ def test_adjust_writes_results_and_effective_config(tmp_path, capsys):
     config = write_inputs(tmp_path, block)
     assert main(["adjust", str(config)]) == 0
     out = json.loads((tmp_path / "out" / "results.json").read_text())
+    spec = {"model", "mode", "interior_mode", "converged", "iterations", "sigma0_px",
+            "n_observations", "n_unknowns", "redundancy", "interior", "images", "points",
+            "object_precision_rms_mm", "correlations", "outliers", "check_points"}
+    assert spec <= set(out) and set(out["interior"]) == {"common", "per_image"}
     assert out["converged"] and out["mode"] == "bundle"
     assert 0.09 < out["sigma0_px"] < 0.11
     assert (tmp_path / "out" / "config.effective.yaml").exists()

@@ -13,7 +13,7 @@ from scipy.stats import chi2
 
 from bench.peers import opencv_fisheye, opencv_omnidir, ours, scipy_baseline
 from bench.peers.accuracy import GridError, HeldOutError, grid_error, grid_limit_deg, held_out_error
-from bench.peers.result import Fit
+from bench.peers.result import Fit, paired_ratio
 from bench.peers.scenario import GRID_SPACING_M, SCENARIOS, STATIONS, make_scenario
 from bench.peers.single_thread import limit_opencv_threads
 from bench.peers.tables import markdown, maximum, median, num, quadratic_mean
@@ -58,9 +58,15 @@ def run(seeds=SEEDS, scenarios=tuple(SCENARIOS), chosen=None, **scenario_kwargs)
         for seed in seeds:
             scenario = make_scenario(name, seed, **scenario_kwargs)
             starts, errors = scipy_baseline.start_exteriors(scenario)
-            for method, fit in methods():
-                if chosen is None or method in chosen:
-                    records.append(evaluate(scenario, fit(scenario, None if errors else starts)))
+            starts = None if errors else starts
+            fits = {method: fit(scenario, starts) for method, fit in methods()
+                    if chosen is None or method in chosen}
+            records += [evaluate(scenario, f) for f in fits.values()]
+            mine = fits.get(ours.METHOD)
+            if starts is not None and mine is not None and mine.ok:
+                mine.extra["paired_speedup_vs_scipy"] = paired_ratio(
+                    ours.adjust_call(scenario, starts=starts),
+                    scipy_baseline.solve_call(scenario, starts))
     return records
 
 
@@ -174,8 +180,7 @@ def goal_rows(records):
         peer_grid = _best(records, scenario, opencv, "grid")
         peer_held = _best(records, scenario, opencv, "held")
         scipy_grid = _accuracy(records, scenario, scipy_baseline.METHOD, "grid")
-        from_start = median([r.fit.extra.get("wall_from_start_s", np.nan) for r in mine])
-        speedup = _wall(records, scenario, scipy_baseline.METHOD) / from_start
+        speedup = median([r.fit.extra.get("paired_speedup_vs_scipy", np.nan) for r in mine])
         vs_fisheye = _wall(records, scenario, opencv_fisheye.METHOD) / _wall(
             records, scenario, ours.METHOD)
         predicted = quadratic_mean([r.fit.extra.get("predicted_grid_rms_px", np.nan)
@@ -203,7 +208,8 @@ def goal_rows(records):
 
 GOAL_HEADERS = ("scenario", "grid RMS px: ours vs best OpenCV",
                 "held-out RMS px: ours vs best OpenCV", "grid RMS px: ours vs scipy (same model)",
-                "speed vs scipy, same start (>= 5x)", "speed vs cv2.fisheye, end to end (>= 1x)",
+                "speed vs scipy, same start, paired (>= 5x)",
+                "speed vs cv2.fisheye, end to end (>= 1x)",
                 "grid RMS px: ours vs predicted by its covariance", "parameter z-score RMS (~1)")
 
 

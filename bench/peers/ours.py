@@ -65,21 +65,29 @@ def parameter_covariance(result):
     return np.array([PARAM_NAMES.index(name) for name, _ in labels]), block
 
 
-def fit(scenario, repeats=REPEATS, parameters=PARAM_NAMES, method=METHOD, starts=None):
-    """Our calibration from its own start values (timed end to end, like the OpenCV calls);
-    with `starts` (n_images, 6) also timed from those, the scipy baseline's start."""
+def adjust_call(scenario, parameters=PARAM_NAMES, starts=None):
+    """A zero-argument call of adjust() on the scenario (from `starts` (n_images, 6) if given),
+    or None while pipeline.adjust is not there."""
     adjust = adjust_function()
     if adjust is None:
-        return failed(method, "pipeline.adjust.adjust not available")
+        return None
     camera = camera_config(scenario.truth)
     config = settings(parameters=tuple(parameters), sigma_px=scenario.noise_px)
     observations, reference = scenario.observations, scenario.reference
+    initial = None if starts is None else {"exteriors": dict(zip(scenario.image_names, starts))}
+    return lambda: adjust(observations, reference, camera, config, initial)
+
+
+def fit(scenario, repeats=REPEATS, parameters=PARAM_NAMES, method=METHOD, starts=None):
+    """Our calibration from its own start values (timed end to end, like the OpenCV calls);
+    with `starts` (n_images, 6) also timed from those, the scipy baseline's start."""
+    call = adjust_call(scenario, parameters)
+    if call is None:
+        return failed(method, "pipeline.adjust.adjust not available")
     try:
-        result, wall = timed(lambda: adjust(observations, reference, camera, config), repeats)
+        result, wall = timed(call, repeats)
         if starts is not None:
-            initial = {"exteriors": dict(zip(scenario.image_names, starts))}
-            _, wall_from_start = timed(
-                lambda: adjust(observations, reference, camera, config, initial), repeats)
+            _, wall_from_start = timed(adjust_call(scenario, parameters, starts), repeats)
     except PipelineError as err:
         return failed(method, f"{type(err).__name__}: {err}")
     names = scenario.image_names

@@ -51,6 +51,17 @@ def timed(call, repeats=REPEATS, cheap_s=2.0):
     return result, float(np.median(times))
 
 
+def paired_ratio(call_a, call_b, rounds=REPEATS):
+    """Median over rounds of time(call_b) / time(call_a), the calls alternating so that both
+    see the same load: steadier than a ratio of separately measured medians."""
+    ratios = []
+    for _ in range(rounds):
+        _, time_a = timed(call_a, 1)
+        _, time_b = timed(call_b, 1)
+        ratios.append(time_b / time_a)
+    return float(np.median(ratios))
+
+
 def rms_per_coordinate(residuals_px):
     r = np.asarray(residuals_px, float).reshape(-1)
     return float(np.sqrt(np.mean(r**2))) if r.size else float("nan")

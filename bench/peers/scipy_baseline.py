@@ -52,16 +52,21 @@ def residual_function(scenario):
     return residuals
 
 
+def solve_call(scenario, starts):
+    """A zero-argument least_squares call from nominal c and the start exteriors (n, 6)."""
+    x0 = np.concatenate([parameter_vector(c=NOMINAL_C_MM), np.ravel(starts)])
+    residuals = residual_function(scenario)
+    # Defaults throughout (trf, 2-point differences): x_scale="jac" or method="lm" change
+    # neither the minimum nor the time by more than ~20 % here.
+    return lambda: least_squares(residuals, x0)
+
+
 def fit(scenario, repeats=REPEATS, starts=None):
     if starts is None:
         starts, errors = start_exteriors(scenario)
         if errors:
             return failed(METHOD, "resection failed: " + "; ".join(errors))
-    x0 = np.concatenate([parameter_vector(c=NOMINAL_C_MM), np.ravel(starts)])
-    residuals = residual_function(scenario)
-    # Defaults throughout (trf, 2-point differences): x_scale="jac" or method="lm" change
-    # neither the minimum nor the time by more than ~20 % here.
-    solution, wall = timed(lambda: least_squares(residuals, x0), repeats)
+    solution, wall = timed(solve_call(scenario, starts), repeats)
     if not solution.success:
         return failed(METHOD, f"least_squares: {solution.message}", wall_s=wall)
     params = solution.x[:10]

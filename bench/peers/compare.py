@@ -64,9 +64,13 @@ def run(seeds=SEEDS, scenarios=tuple(SCENARIOS), chosen=None, **scenario_kwargs)
             records += [evaluate(scenario, f) for f in fits.values()]
             mine = fits.get(ours.METHOD)
             if starts is not None and mine is not None and mine.ok:
+                scipy_call = scipy_baseline.solve_call(scenario, starts)
                 mine.extra["paired_speedup_vs_scipy"] = paired_ratio(
-                    ours.adjust_call(scenario, starts=starts),
-                    scipy_baseline.solve_call(scenario, starts))
+                    ours.adjust_call(scenario, starts=starts), scipy_call)
+                # The same job as scipy's: one adjustment, no data snooping.
+                mine.extra["paired_speedup_same_job"] = paired_ratio(
+                    ours.adjust_call(scenario, starts=starts, outlier_rejection=False),
+                    scipy_call)
     return records
 
 
@@ -181,6 +185,7 @@ def goal_rows(records):
         peer_held = _best(records, scenario, opencv, "held")
         scipy_grid = _accuracy(records, scenario, scipy_baseline.METHOD, "grid")
         speedup = median([r.fit.extra.get("paired_speedup_vs_scipy", np.nan) for r in mine])
+        same_job = median([r.fit.extra.get("paired_speedup_same_job", np.nan) for r in mine])
         vs_fisheye = _wall(records, scenario, opencv_fisheye.METHOD) / _wall(
             records, scenario, ours.METHOD)
         predicted = quadratic_mean([r.fit.extra.get("predicted_grid_rms_px", np.nan)
@@ -197,7 +202,8 @@ def goal_rows(records):
             f"{num(grid)} vs {num(peer_grid)}: {verdict(grid < peer_grid)}",
             f"{num(held)} vs {num(peer_held)}: {verdict(held < peer_held)}",
             f"{num(grid)} vs {num(scipy_grid)}",
-            f"{num(speedup)}x: {verdict(speedup >= 5)}",
+            f"defaults {num(speedup, 2)}x: {verdict(speedup >= 5)}; "
+            f"same job {num(same_job, 2)}x: {verdict(same_job >= 5)}",
             f"{num(vs_fisheye)}x: {verdict(vs_fisheye >= 1)}",
             f"{num(grid)} vs {num(predicted)}, ratio {num(ratio, 2)} (95 % band "
             f"{num(low, 2)}..{num(high, 2)}): {verdict(low <= ratio <= high)}",

@@ -65,14 +65,14 @@ def parameter_covariance(result):
     return np.array([PARAM_NAMES.index(name) for name, _ in labels]), block
 
 
-def adjust_call(scenario, parameters=PARAM_NAMES, starts=None):
-    """A zero-argument call of adjust() on the scenario (from `starts` (n_images, 6) if given),
-    or None while pipeline.adjust is not there."""
+def adjust_call(scenario, parameters=PARAM_NAMES, starts=None, **changes):
+    """A zero-argument call of adjust() on the scenario (from `starts` (n_images, 6) if given;
+    `changes` to the adjustment settings), or None while pipeline.adjust is not there."""
     adjust = adjust_function()
     if adjust is None:
         return None
     camera = camera_config(scenario.truth)
-    config = settings(parameters=tuple(parameters), sigma_px=scenario.noise_px)
+    config = settings(parameters=tuple(parameters), sigma_px=scenario.noise_px, **changes)
     observations, reference = scenario.observations, scenario.reference
     initial = None if starts is None else {"exteriors": dict(zip(scenario.image_names, starts))}
     return lambda: adjust(observations, reference, camera, config, initial)

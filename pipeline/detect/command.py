@@ -94,8 +94,8 @@ def process_image(path, job):
         result = _measure(name, green, job)
     except PipelineError as exc:
         result = ImageResult(name, error=str(exc))
-    except (OSError, ValueError, MemoryError) as exc:
-        result = ImageResult(name, error=f"{type(exc).__name__}: {exc}")
+    except Exception as exc:  # noqa: BLE001 - one odd image must not stop the batch
+        result = ImageResult(name, error=f"{type(exc).__name__}: {str(exc).splitlines()[0]}")
     result.summary.setdefault("status", "failed" if result.error else "ok")
     result.summary["seconds"] = round(time.perf_counter() - start, 3)
     result.summary.setdefault("message", result.error)
@@ -160,6 +160,8 @@ def _read_approximate(path):
 
 
 def _progress(done, total, name, stream=sys.stderr):
+    if not stream.isatty():
+        return
     width = 30
     filled = int(width * done / max(total, 1))
     stream.write(f"\rdetect [{'#' * filled}{'.' * (width - filled)}] {done}/{total} {name[:30]:30}")

@@ -5,6 +5,7 @@ completion order, where outcome is func's return value or the exception it raise
 image never aborts a batch. func and items must be picklable (module-level functions).
 """
 
+import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -14,6 +15,12 @@ from pipeline.errors import ConfigError
 def worker_count(jobs, n_items):
     jobs = jobs or os.cpu_count() or 1
     return max(1, min(jobs, n_items))
+
+
+def process_context():
+    """forkserver, not fork: forking a process that runs threads (BLAS, OpenCV, Dask, a test
+    runner's) can copy a held lock into the child, which then hangs on its first import."""
+    return multiprocessing.get_context("forkserver")
 
 
 def _guarded(func, item):
@@ -35,7 +42,7 @@ def map_items(func, items, executor="local", jobs=0, scheduler=""):
         for item in items:
             yield item, _guarded(func, item)
         return
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=process_context()) as pool:
         futures = {pool.submit(_guarded, func, item): item for item in items}
         for future in as_completed(futures):
             yield futures[future], future.result()

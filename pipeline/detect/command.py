@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline import config, io
+from pipeline.parallel import process_context
 from pipeline.camera import Camera
 from pipeline.detect import overlay
 from pipeline.detect.candidates import signal
@@ -95,7 +96,8 @@ def process_image(path, job):
     except PipelineError as exc:
         result = ImageResult(name, error=str(exc))
     except Exception as exc:  # noqa: BLE001 - one odd image must not stop the batch
-        result = ImageResult(name, error=f"{type(exc).__name__}: {str(exc).splitlines()[0]}")
+        first = (str(exc).splitlines() or [""])[0]
+        result = ImageResult(name, error=f"{type(exc).__name__}: {first}")
     result.summary.setdefault("status", "failed" if result.error else "ok")
     result.summary["seconds"] = round(time.perf_counter() - start, 3)
     result.summary.setdefault("message", result.error)
@@ -199,7 +201,8 @@ def detect_to_folder(cfg, folder, progress=True):
             if progress:
                 _progress(k + 1, len(images), path.stem)
     else:
-        with ProcessPoolExecutor(min(jobs, len(images)), initializer=_init_worker) as pool:
+        with ProcessPoolExecutor(min(jobs, len(images)), initializer=_init_worker,
+                                 mp_context=process_context()) as pool:
             for k, res in enumerate(pool.map(process_image, images, [job] * len(images))):
                 results.append(res)
                 if progress:

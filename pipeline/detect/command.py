@@ -24,13 +24,13 @@ from pathlib import Path
 import numpy as np
 
 from pipeline import config, io
-from pipeline.parallel import process_context
 from pipeline.camera import Camera
 from pipeline.detect import overlay
 from pipeline.detect.candidates import signal
 from pipeline.detect.detector import detect
 from pipeline.detect.imageio import IMAGE_SUFFIXES, read_green
 from pipeline.errors import InputError, PipelineError
+from pipeline.parallel import process_context
 
 QUALITY_COLUMNS = ("kind", "diameter_px", "axis_ratio", "contrast", "fit_rms", "blur_px")
 SUMMARY_COLUMNS = ("image", "status", "found", "coded", "uncoded", "unmatched", "rejected",

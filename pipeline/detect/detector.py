@@ -195,6 +195,7 @@ def _fit_missing_coded(sig, valid, fits, markers, cfg, rejected):
             continue
         fit, reason = _measure(sig, valid, centre, shape, cfg)
         if reason:
+            rejected.append(cand.Rejected(centre, f"disc of marker {m.marker_id}: {reason}"))
             continue
         if any(np.hypot(*(fit.centre - a.centre)) < 0.5 * a.diameter_px for a in added):
             continue

@@ -202,8 +202,8 @@ def goal_rows(records):
             f"{num(grid)} vs {num(peer_grid)}: {verdict(grid < peer_grid)}",
             f"{num(held)} vs {num(peer_held)}: {verdict(held < peer_held)}",
             f"{num(grid)} vs {num(scipy_grid)}",
-            f"defaults {num(speedup, 2)}x: {verdict(speedup >= 5)}; "
-            f"same job {num(same_job, 2)}x: {verdict(same_job >= 5)}",
+            f"defaults {num(speedup)}x: {verdict(speedup >= 5)}; "
+            f"same job {num(same_job)}x: {verdict(same_job >= 5)}",
             f"{num(vs_fisheye)}x: {verdict(vs_fisheye >= 1)}",
             f"{num(grid)} vs {num(predicted)}, ratio {num(ratio, 2)} (95 % band "
             f"{num(low, 2)}..{num(high, 2)}): {verdict(low <= ratio <= high)}",

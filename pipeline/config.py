@@ -8,6 +8,7 @@ path and, for a misspelt key, the nearest valid one. Field metadata carries the 
 
 import dataclasses
 import difflib
+import os
 import types
 import typing
 from dataclasses import dataclass, field

@@ -27,7 +27,10 @@ import numpy as np
 from scipy.special import ndtr
 
 SQRT_2PI = np.sqrt(2.0 * np.pi)
-STD_FLOOR_PX = 0.005
+# The fit's own std misses what the model cannot see: the eccentricity of the disc image,
+# the model's misfit of small blurred discs, aliasing. Added in quadrature; on the full-size
+# synthetic block it makes the normalised errors (error / std) about 1 (bench_detect).
+STD_FLOOR_PX = 0.008
 
 
 @dataclass(frozen=True)
@@ -195,7 +198,7 @@ def fit_disc(image, centre, shape, *, valid=None, blur_px=0.7, window=1.7, max_i
     except np.linalg.LinAlgError:
         return _failed("singular fit", theta[:2], shape, it)
     var = np.diag(cov)[:2]
-    std = np.maximum(np.sqrt(np.clip(var, 0.0, None)), STD_FLOOR_PX)
+    std = np.sqrt(np.clip(var, 0.0, None) + STD_FLOOR_PX**2)
     fit = DiscFit(True, "", theta[:2].copy(), std, shape, float(theta[6] + theta[7]),
                   float(theta[6]), float(theta[5]), float(np.sqrt(sigma2)), int(values.size), it)
     if not np.all(np.isfinite(var)) or np.any(var <= 0):

@@ -49,8 +49,8 @@ def test_centre_over_size_and_tilt(diameter_px, tilt_deg, tol_rms, polarity):
 def test_std_follows_noise():
     rng = np.random.default_rng(7)
     low = fit_errors(rng, 6, diameter_px=8, tilt_deg=30, noise=0.004)
-    high = fit_errors(rng, 6, diameter_px=8, tilt_deg=30, noise=0.04)
-    # (The low-noise std also holds the model's misfit of a small blurred disc.)
+    high = fit_errors(rng, 6, diameter_px=8, tilt_deg=30, noise=0.08)
+    # (Both also hold the model floor STD_FLOOR_PX, added in quadrature.)
     assert high[1].mean() > 2 * low[1].mean()
     # The std is an honest weight: errors are of its size, not many times larger.
     for errs, stds in (low, high):

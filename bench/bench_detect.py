@@ -123,6 +123,8 @@ def main():
     truth_all = io.read_observations(block / "truth" / "observations.csv")
     images = sorted((block / "images").glob("img_*"))
     rows, errs, incs, peers, aruco = [], [], [], {}, []
+    global_index = {key: k for k, key in enumerate(zip(truth_all.images, truth_all.ids))}
+    vectors, vector_rows = [], []
     n_vis = n_found = n_wrong = 0
     times = []
     for path in images:
@@ -149,6 +151,8 @@ def main():
                 continue
             e_img.append(e)
             i_img.append(inc[k])
+            vectors.append(d.uv_px - tr.uv_px[k])
+            vector_rows.append(global_index[(name, pid)])
         found = {pid for pid in ident.ids if pid is not None}
         vis = inc < 85
         n_vis += int(vis.sum())
@@ -182,16 +186,21 @@ def main():
            f"time per image {np.mean(times):.2f} s (max {np.max(times):.2f} s). "
            "Targets: <= 0.025 / 0.035 px RMS, max <= 0.15 px, >= 98 % found, 0 wrong, "
            "<= 1.5 s.", ""]
-    ecc_rows = []
+    ecc_rows, residual = [], None
     for scale in (1.0, 2.0):
-        ecc = np.hypot(*eccentricity_px(block, truth_all, scale).T)
+        ecc_vec = eccentricity_px(block, truth_all, scale)
+        if residual is None:
+            residual = np.hypot(*(np.array(vectors) - ecc_vec[vector_rows]).T)
+        ecc = np.hypot(*ecc_vec.T)
         inc_all = np.array(truth_all.extra["incidence_deg"], float)
         ecc_rows.append([f"{20 * scale:.0f} mm", f"{_rms(ecc):.4f}", f"{ecc.max():.4f}",
                          f"{_rms(ecc[inc_all < 60]):.4f}", f"{_rms(ecc[inc_all >= 60]):.4f}"])
     out += ["Eccentricity (geometry, not the detector): image of the disc area's centroid minus "
             "the projected disc centre, truth camera, every visible target of the block:", "",
             _table(["disc d", "RMS px", "max px", "RMS <60 deg", "RMS >=60 deg"], ecc_rows),
-            "", "Not corrected yet: it stays in the observations as a systematic error.", ""]
+            "", "Not corrected yet: it stays in the observations as a systematic error. With "
+            f"the eccentricity of the 20 mm discs removed, the centre RMS would be "
+            f"{_rms(residual):.4f} px instead of {_rms(e):.4f} px.", ""]
     peer_rows = [["this detector", len(e), f"{_rms(e):.4f}", f"{e.max():.3f}",
                   int((e > 0.15).sum()), f"{np.mean(times):.2f}"]]
     for label, items in peers.items():

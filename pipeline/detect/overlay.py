@@ -29,7 +29,8 @@ def draw(linear, detections, ids, status, max_side=3000):
     for r in detections.rejected:
         u, v = pt(r.centre)
         cv2.drawMarker(img, (u, v), RED, cv2.MARKER_TILTED_CROSS, 6, 1)
-        cv2.putText(img, r.reason[:28], (u + 4, v - 3), font, 0.3, RED, 1)
+        if r.reason != "inside an ArUco marker":  # the marker's outline says it already
+            cv2.putText(img, r.reason[:28], (u + 4, v - 3), font, 0.3, RED, 1)
     for d, pid, st in zip(detections.accepted, ids, status):
         colour = GREEN if pid is not None else YELLOW
         radius = max(int(round(0.5 * d.diameter_px * s)) + 2, 3)

@@ -13,14 +13,15 @@ measure the listed targets near their positions. Writes to the output folder:
 The detection step is also `detect_to_folder(cfg, folder)` for `fisheye run`.
 """
 
-import os
+import functools
+import multiprocessing
 import re
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from pipeline import config, io
@@ -30,7 +31,7 @@ from pipeline.detect.candidates import signal
 from pipeline.detect.detector import detect
 from pipeline.detect.imageio import IMAGE_SUFFIXES, read_green
 from pipeline.errors import InputError, PipelineError
-from pipeline.parallel import process_context
+from pipeline.parallel import map_items
 
 QUALITY_COLUMNS = ("kind", "diameter_px", "axis_ratio", "contrast", "fit_rms", "blur_px")
 SUMMARY_COLUMNS = ("image", "status", "found", "coded", "uncoded", "unmatched", "rejected",
@@ -89,6 +90,8 @@ def nominal_camera(cam_cfg):
 def process_image(path, job):
     """Detect and identify one image; failures become an ImageResult with `error`."""
     name = Path(path).stem
+    if multiprocessing.parent_process() is not None:
+        cv2.setNumThreads(1)  # one image per process: no oversubscription
     start = time.perf_counter()
     try:
         green = read_green(path)
@@ -172,12 +175,6 @@ def _progress(done, total, name, stream=sys.stderr):
     stream.flush()
 
 
-def _init_worker():
-    import cv2
-
-    cv2.setNumThreads(1)
-
-
 def detect_to_folder(cfg, folder, progress=True):
     """Run detection over all images of cfg.input.images into `folder`; returns the
     ImageResults. Per-image failures are recorded in detections.csv, not raised."""
@@ -193,20 +190,19 @@ def detect_to_folder(cfg, folder, progress=True):
     overlays = folder / "overlays"
     overlays.mkdir(parents=True, exist_ok=True)
     job = Job(cfg, reference, approximate, str(overlays))
-    jobs = cfg.jobs or os.cpu_count() or 1
-    results = []
-    if jobs == 1 or len(images) == 1:
-        for k, path in enumerate(images):
-            results.append(process_image(path, job))
-            if progress:
-                _progress(k + 1, len(images), path.stem)
-    else:
-        with ProcessPoolExecutor(min(jobs, len(images)), initializer=_init_worker,
-                                 mp_context=process_context()) as pool:
-            for k, res in enumerate(pool.map(process_image, images, [job] * len(images))):
-                results.append(res)
-                if progress:
-                    _progress(k + 1, len(images), res.name)
+    # Local processes by default, or a Dask cluster (executor: dask); completion order,
+    # then back to the images' order for the files.
+    outcomes = {}
+    work = functools.partial(process_image, job=job)
+    for k, (path, res) in enumerate(map_items(work, images, cfg.executor, cfg.jobs,
+                                              cfg.scheduler)):
+        if isinstance(res, Exception):  # a worker that died outright, not a bad image
+            res = ImageResult(Path(path).stem, error=f"{type(res).__name__}: {res}",
+                              summary={"status": "failed"})
+        outcomes[path] = res
+        if progress:
+            _progress(k + 1, len(images), res.name)
+    results = [outcomes[path] for path in images]
     rows = [r for res in results for r in res.rows]
     io.write_csv(folder / "observations.csv",
                  ["image", "id", "u", "v", "su", "sv", *QUALITY_COLUMNS], rows)

@@ -98,6 +98,8 @@ def _run(cfg, out_dir, force, summary, compare):
     reference = stages.read_reference(cfg)
     measured = stages.measure(cfg, out_dir, force)
     summary.image_failures = [row for row in measured.summary if row.get("status") != "ok"]
+    for row in summary.image_failures:
+        log.warning("image %s: %s (%s)", row.get("image"), row.get("status"), row.get("message"))
     obs = measured.observations
     summary.images, summary.observations = len(obs.image_names()), len(obs)
     log.info("%d observations in %d images%s", len(obs), summary.images,

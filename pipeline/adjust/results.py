@@ -2,7 +2,9 @@
 
 Standard deviations are a posteriori: sigma_x = s0 sqrt(q_xx) with s0^2 = vTPv / r, the
 weights being 1 / sigma^2 of each observation in px (image points) or m (control points).
-sigma0_px = s0 * adjustment.sigma_px: the measurement precision in px the residuals show.
+sigma0_px = s0 * (RMS of the a priori sigmas of the image coordinates used): the measurement
+precision in px the residuals show. Without su, sv that RMS is adjustment.sigma_px; with the
+detector's per-target su, sv it is their RMS, so sigma0_px stays a precision in pixels.
 """
 
 from dataclasses import dataclass, field
@@ -16,7 +18,13 @@ from pipeline.adjust.statistics import (
     normalised_residuals,
     reduced_labels,
 )
-from pipeline.camera import PARAM_INDEX, PARAM_NAMES, angles_from_matrix, rad_to_gon
+from pipeline.camera import (
+    PARAM_INDEX,
+    PARAM_NAMES,
+    angles_from_matrix,
+    incidence_angle,
+    rad_to_gon,
+)
 
 EXTERIOR_NAMES = ("X0", "Y0", "Z0", "omega", "phi", "kappa")
 
@@ -61,7 +69,7 @@ class AdjustmentResult:
 
     @property
     def sigma0_px(self):
-        return self.cov.s0 * self.settings.sigma_px
+        return self.cov.s0 * float(np.sqrt(np.mean(self.layout.sigma_px**2)))
 
     @property
     def images(self):
@@ -189,6 +197,13 @@ class AdjustmentResult:
                 "points": {pid: dict(zip(("dX", "dY", "dZ"), map(float, d)))
                            for pid, d in zip(ids, diff_mm)}}
 
+    def _max_incidence_deg(self):
+        """The widest ray of any used observation: the calibrated field (for exports)."""
+        layout, state = self.layout, self.state
+        d = state.points[layout.obs_point] - state.centre[layout.obs_image]
+        p_cam = np.einsum("nji,nj->ni", state.rotation[layout.obs_image], d)
+        return float(np.degrees(incidence_angle(p_cam)).max()) if len(p_cam) else 0.0
+
     def to_json(self):
         """The results.json dict of SPEC section 4 plus the extras later stages use."""
         layout, settings, cam = self.layout, self.settings, self.camera_cfg
@@ -224,6 +239,7 @@ class AdjustmentResult:
             "residuals": {"rms_px": float(np.sqrt((norm**2).mean())),
                           "max_px": float(norm.max())},
             "n_image_points": int(len(layout.obs_image)),
+            "max_incidence_deg": self._max_incidence_deg(),
             "sigma_px_apriori": float(settings.sigma_px),
             "variance_factor": float(self.cov.variance_factor),
             "warnings": list(self.warnings),

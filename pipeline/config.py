@@ -187,7 +187,8 @@ def _convert(value, kind, meta, key_path, base_dir):
         value = _check_scalar(value, kind, key_path)
     _check_range(value, meta, key_path)
     if meta.get("path") and value:
-        value = str(Path(base_dir) / value) if not Path(value).is_absolute() else value
+        value = os.path.normpath(Path(base_dir) / value) if not Path(value).is_absolute() \
+            else value
     return value
 
 

@@ -50,7 +50,8 @@ def map_items(func, items, executor="local", jobs=0, scheduler=""):
 
 def _map_dask(func, items, scheduler):
     try:
-        from distributed import Client, as_completed as dask_completed
+        from distributed import Client
+        from distributed import as_completed as dask_completed
     except ImportError as exc:
         raise ConfigError("executor: dask needs dask.distributed: pip install "
                           "'fisheye-pipeline[dask]'") from exc

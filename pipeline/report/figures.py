@@ -19,6 +19,15 @@ MODEL_COLOURS = {"equidistant": "tab:blue", "equisolid": "tab:green", "orthograp
                  "stereographic": "tab:purple", "perspective": "tab:gray"}
 
 
+def _finish(ax, xlabel, ylabel, legend=True):
+    """Labels, grid and legend of a line plot."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    if legend:
+        ax.legend(fontsize=8)
+
+
 def radial_distortion_mm(params, radius_mm):
     """A1 r^3 + A2 r^5 + A3 r^7: the radial part of the additional parameters."""
     r = np.asarray(radius_mm, dtype=float)
@@ -36,11 +45,8 @@ def distortion_curves(curves, pixel_size_mm):
         ax.plot(r, radial_distortion_mm(params, r) / pixel_size_mm, label=label,
                 color=MODEL_COLOURS.get(model))
     ax.axhline(0, color="k", lw=0.5)
-    ax.set_xlabel("image radius r [mm]")
-    ax.set_ylabel("radial distortion dr [px]")
     ax.set_title("Radial distortion A1 r^3 + A2 r^5 + A3 r^7 per model")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    _finish(ax, "image radius r [mm]", "radial distortion dr [px]")
     fig.tight_layout()
     return fig
 
@@ -98,19 +104,14 @@ def residuals_against_angles(residuals):
     v = residuals.residual_px
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
     a1.plot(residuals.incidence_deg, np.hypot(*v.T), ".", ms=3, alpha=0.6)
-    a1.set_xlabel("incidence angle [deg]")
-    a1.set_ylabel("|residual| [px]")
-    a1.grid(alpha=0.3)
+    _finish(a1, "incidence angle [deg]", "|residual| [px]", legend=False)
     az = np.radians(residuals.azimuth_deg)
     # Image v points down: the outward radial direction in pixels is (cos az, -sin az).
     radial = v[:, 0] * np.cos(az) - v[:, 1] * np.sin(az)
     tangential = -v[:, 0] * np.sin(az) - v[:, 1] * np.cos(az)
     a2.plot(residuals.azimuth_deg, radial, ".", ms=3, alpha=0.6, label="radial")
     a2.plot(residuals.azimuth_deg, tangential, ".", ms=3, alpha=0.6, label="tangential")
-    a2.set_xlabel("azimuth about the image centre [deg]")
-    a2.set_ylabel("residual [px]")
-    a2.legend(fontsize=8)
-    a2.grid(alpha=0.3)
+    _finish(a2, "azimuth about the image centre [deg]", "residual [px]")
     fig.tight_layout()
     return fig
 

@@ -10,8 +10,8 @@ from dataclasses import dataclass, field
 from pipeline.camera import MODEL_NAMES
 from pipeline.config import OutputConfig, TargetsConfig, build, load, option
 
-# The paper's lens (SPEC section 2); B and C are small additions (a few hundredths of a pixel at the image edge, as the paper
-# found them barely significant) so every term is exercised.
+# The paper's lens (SPEC section 2); B and C are small additions (a few hundredths of a pixel
+# at the image edge, as the paper found them barely significant) so every term is exercised.
 PAPER_LENS = {"c": 7.9983, "x0": -0.1411, "y0": -0.0214, "A1": 0.146e-4, "A2": 1.845e-6,
               "A3": -5.075e-9, "B1": 2.4e-6, "B2": -1.6e-6, "C1": 2.0e-5, "C2": -1.0e-5}
 

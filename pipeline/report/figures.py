@@ -34,16 +34,29 @@ def radial_distortion_mm(params, radius_mm):
     return params[3] * r**3 + params[4] * r**5 + params[5] * r**7
 
 
-def distortion_curves(curves, pixel_size_mm):
-    """Fig. 6: radial distortion of each model over the image radius.
+def distortion_curves(curves, pixel_size_mm, r_max_mm):
+    """Fig. 6: radial distortion of each model over the observed image radius.
 
-    curves: iterable of (label, model, params (10,), r_max_mm).
+    curves: iterable of (label, model, params (10,)). A curve far larger than the others
+    (orthographic and perspective need hundreds of pixels) is clipped and says so in its label,
+    so the fisheye models stay readable.
     """
+    r = np.linspace(0, r_max_mm, 200)
+    values = [(label, model, radial_distortion_mm(params, r) / pixel_size_mm)
+              for label, model, params in curves]
+    peaks = sorted(float(np.abs(v).max()) for _, _, v in values)
+    limit = None
+    if len(peaks) > 1 and peaks[-1] > 5 * peaks[0] and peaks[0] > 0:
+        small = [p for p in peaks if p < 10 * peaks[0]]
+        limit = 1.3 * max(small)
     fig, ax = plt.subplots(figsize=(7, 4.2))
-    for label, model, params, r_max in curves:
-        r = np.linspace(0, r_max, 200)
-        ax.plot(r, radial_distortion_mm(params, r) / pixel_size_mm, label=label,
-                color=MODEL_COLOURS.get(model))
+    for label, model, v in values:
+        peak = float(np.abs(v).max())
+        if limit is not None and peak > limit:
+            label = f"{label} (off scale: {peak:.3g} px at the edge)"
+        ax.plot(r, v, label=label, color=MODEL_COLOURS.get(model))
+    if limit is not None:
+        ax.set_ylim(-limit, limit)
     ax.axhline(0, color="k", lw=0.5)
     ax.set_title("Radial distortion A1 r^3 + A2 r^5 + A3 r^7 per model")
     _finish(ax, "image radius r [mm]", "radial distortion dr [px]")

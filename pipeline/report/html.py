@@ -7,6 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from pipeline.camera import pixel_to_image_mm
 from pipeline.io import atomic_write
 from pipeline.report import figures, tables
 from pipeline.report.residuals import compute_residuals
@@ -67,11 +68,19 @@ def _summary(results):
 
 
 def distortion_curves_for(results, comparison_results):
-    """Curves of the +A (or richest) bundle result of every model, else of this result."""
+    """Curves of the +A bundle result of every compared model, else of this result."""
     sources = comparison_results or {results["model"]: results}
+    return [(model, model, camera_params(res)) for model, res in sources.items()]
+
+
+def observed_radius_mm(results, residuals):
+    """Largest distance of an observed image point from the principal point."""
     info = results["camera"]
-    half_diagonal = 0.5 * info["pixel_size_mm"] * np.hypot(info["width_px"], info["height_px"])
-    return [(model, model, camera_params(res), half_diagonal) for model, res in sources.items()]
+    if not len(residuals.uv_px):
+        return 0.5 * info["pixel_size_mm"] * np.hypot(info["width_px"], info["height_px"])
+    xy = pixel_to_image_mm(residuals.uv_px, info["width_px"], info["height_px"],
+                           info["pixel_size_mm"])
+    return float(np.hypot(*(xy - camera_params(results)[1:3]).T).max())
 
 
 def build_report(results, observations, comparison_rows=None, comparison_results=None,
@@ -119,7 +128,8 @@ def build_report(results, observations, comparison_rows=None, comparison_results
     parts.append("<h2>Figures</h2>")
     parts.append(_figure(figures.distortion_curves(distortion_curves_for(results,
                                                                          comparison_results),
-                                                   info["pixel_size_mm"]),
+                                                   info["pixel_size_mm"],
+                                                   observed_radius_mm(results, residuals)),
                          "Radial distortion curves over the image radius (paper Fig. 6)"))
     parts.append(_figure(figures.stations_and_points(results),
                          "Camera stations and object points (paper Fig. 8)"))

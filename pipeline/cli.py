@@ -59,7 +59,7 @@ def _targets_args(parser):
 COMMANDS = {
     "run": ("pipeline.workflow.run_command:main",
             "the whole pipeline: detect, match, adjust, report", _run_args),
-    "detect": ("pipeline.detect.command:main",
+    "detect": ("pipeline.workflow.detect_command:main",
                "detection and identification only -> observations.csv", _config_args),
     "adjust": ("pipeline.adjust.command:main",
                "adjustment from input.observations -> results.json", _config_args),

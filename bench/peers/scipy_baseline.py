@@ -4,7 +4,7 @@ scipy.optimize.least_squares and its default finite-difference Jacobian.
 Unknowns: the ten camera parameters and the six exterior parameters (omega, phi, kappa) of
 every image; the 3D points are the same known control coordinates the other methods get.
 Start: nominal c, zero for the rest, exteriors from a robust resection with the nominal
-camera (pipeline.adjust.initial), done before the timed call.
+camera (pipeline.orient.resection), done before the timed call.
 """
 
 import numpy as np
@@ -12,8 +12,8 @@ from scipy.optimize import least_squares
 
 from bench.peers.result import REPEATS, Fit, camera_projections, failed, rms_per_coordinate, timed
 from bench.peers.scenario import NOMINAL_C_MM
-from pipeline.adjust.initial import robust_resection
 from pipeline.camera import Camera, parameter_vector, project_object
+from pipeline.orient.resection import robust_resection
 
 METHOD = "scipy least_squares"
 

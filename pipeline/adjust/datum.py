@@ -16,7 +16,7 @@ pseudo-observations in normal.py.
 
 import numpy as np
 
-from pipeline.adjust.geometry import similarity_transform, skew
+from pipeline.orient.geometry import similarity_transform, skew
 
 
 def _point_rows(points, centroid):

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.adjust import geometry
 from pipeline.errors import ConvergenceError
+from pipeline.orient import geometry
 
 
 @dataclass(frozen=True)

@@ -12,10 +12,10 @@ import math
 
 import numpy as np
 
-from pipeline.adjust.initial import forward_intersection, robust_resection
 from pipeline.adjust.problem import PER_IMAGE_IO, State, build_layout
 from pipeline.camera import Camera, incidence_angle, parameter_vector, rotation_matrix
 from pipeline.errors import InputError
+from pipeline.orient.resection import forward_intersection, robust_resection
 
 log = logging.getLogger(__name__)
 START_THRESHOLD = 0.05  # RANSAC gate of the start resections, of the sensor diagonal

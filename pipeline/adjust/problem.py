@@ -11,8 +11,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from pipeline.adjust.geometry import rotation_from_vector
 from pipeline.camera import PARAM_INDEX, PARAM_NAMES
+from pipeline.orient.geometry import rotation_from_vector
 
 PER_IMAGE_IO = ("c", "x0", "y0")
 

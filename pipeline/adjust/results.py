@@ -11,7 +11,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.adjust.geometry import rotation_from_vector
 from pipeline.adjust.statistics import (
     check_point_differences,
     correlations,
@@ -25,6 +24,7 @@ from pipeline.camera import (
     incidence_angle,
     rad_to_gon,
 )
+from pipeline.orient.geometry import rotation_from_vector
 
 EXTERIOR_NAMES = ("X0", "Y0", "Z0", "omega", "phi", "kappa")
 

@@ -10,10 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.adjust.geometry import camera_points, project_px
 from pipeline.camera import angles_from_matrix, incidence_angle, parameter_vector, rotation_matrix
 from pipeline.config import CameraConfig
 from pipeline.io import Observations, Reference
+from pipeline.orient.geometry import camera_points, project_px
 
 # The paper's equisolid resection (SPEC section 2) plus small decentering and affinity terms.
 TRUTH_PARAMS = parameter_vector(c=7.9983, x0=-0.1411, y0=-0.0214, A1=0.146e-4, A2=1.845e-6,

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.adjust.datum import constraint_rhs, null_space, s_transform
-from pipeline.adjust.geometry import similarity_transform
 from pipeline.adjust.normal import equilibrated, pair_blocks
 from pipeline.errors import ConvergenceError
+from pipeline.orient.geometry import similarity_transform
 
 
 @dataclass(frozen=True)

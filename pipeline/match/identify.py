@@ -1,7 +1,7 @@
 """Identification of the discs of one image: verify marker ids, then match uncoded discs.
 
 1. Coded discs (marker id read) whose id is in the reference: a robust resection with the
-   nominal camera (RANSAC over P3P, pipeline.adjust.initial) rejects ids that do not fit,
+   nominal camera (RANSAC over P3P, pipeline.orient.resection) rejects ids that do not fit,
    about 1 in 60 markers at small sizes.
 2. The nominal camera ignores the lens's distortion (tens of px at the image circle), so the
    resection is refined with c, x0, y0, A1-A3 free (match/resection.py): its prediction of
@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.adjust.initial import robust_resection
 from pipeline.match.resection import Predictor, refine
+from pipeline.orient.resection import robust_resection
 
 RMS_FLOOR_PX = 0.3
 MAX_ROUNDS = 8

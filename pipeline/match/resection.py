@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.adjust.geometry import linearise, rotation_from_vector
 from pipeline.camera import PARAM_INDEX, Camera, angles_from_matrix, rotation_matrix
+from pipeline.orient.geometry import linearise, rotation_from_vector
 
 FREE_MANY = ("c", "x0", "y0", "A1", "A2", "A3")
 FREE_FEW = ("c",)

@@ -44,7 +44,7 @@ def measure(cfg, out_dir, force=False):
         return Measured(observations, target)
     if not cfg.input.images:
         raise InputError("config input: set images (a folder or glob) or observations (a csv)")
-    from pipeline.detect import command as detect_command
+    from pipeline.workflow import detect_command
 
     images = detect_command.list_images(cfg.input.images)
     files = [*images, *(p for p in (cfg.input.reference, cfg.input.approximate) if p)]

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from pipeline.adjust.initial import forward_intersection, p3p, refine_exterior, robust_resection
 from pipeline.adjust.simulate import TRUTH_PARAMS, room_block
 from pipeline.camera import Camera, rotation_matrix
+from pipeline.orient.resection import forward_intersection, p3p, refine_exterior, robust_resection
 
 
 def camera(params=TRUTH_PARAMS):

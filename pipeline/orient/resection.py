@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.adjust.geometry import linearise, rotation_from_vector
 from pipeline.camera import angles_from_matrix, project, rotation_matrix
+from pipeline.orient.geometry import linearise, rotation_from_vector
 
 BATCH = 64
 SCORED = 200

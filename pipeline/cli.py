@@ -116,6 +116,14 @@ def _preflight(args):
             config.load(path)
 
 
+def _fail(args, message, code):
+    if getattr(args, "debug", False):
+        traceback.print_exc()
+    first = (message.splitlines() or [""])[0]
+    print(f"fisheye {args.command}: error: {first}", file=sys.stderr)
+    return code
+
+
 def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -123,10 +131,13 @@ def main(argv=None):
         _preflight(args)
         return int(_implementation(args.command)(args) or 0)
     except PipelineError as exc:
-        if args.debug:
-            traceback.print_exc()
-        print(f"fisheye {args.command}: error: {exc}", file=sys.stderr)
-        return exc.exit_code
+        return _fail(args, str(exc), exc.exit_code)
+    except OSError as exc:  # an output folder that is a file, a read-only disk, ...
+        where = f"{exc.filename}: " if exc.filename else ""
+        return _fail(args, f"{where}{exc.strerror or exc}", 2)
+    except Exception as exc:  # noqa: BLE001 - a bug still gets one line, not a traceback
+        return _fail(args, f"internal error ({type(exc).__name__}: {exc}); rerun with --debug "
+                     "and report it", 1)
     except KeyboardInterrupt:
         print(f"fisheye {args.command}: interrupted", file=sys.stderr)
         return 130

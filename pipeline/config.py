@@ -8,6 +8,7 @@ path and, for a misspelt key, the nearest valid one. Field metadata carries the 
 
 import dataclasses
 import difflib
+import math
 import os
 import types
 import typing
@@ -147,6 +148,8 @@ def _check_scalar(value, kind, key_path):
     if kind is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{key_path}: expected a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{key_path}: expected a finite number, got {value!r}")
         return float(value)
     if kind is str:
         if not isinstance(value, str):

@@ -67,19 +67,30 @@ class Observations:
 def _rows(path, required):
     path = Path(path)
     try:
-        handle = open(path, newline="", encoding="utf-8")
+        # utf-8-sig: spreadsheet programs write a byte order mark before the header.
+        handle = open(path, newline="", encoding="utf-8-sig")
     except OSError as exc:
         raise InputError(f"{path}: cannot open ({exc.strerror})") from exc
     with handle:
-        reader = csv.DictReader(handle)
-        header = [h.strip() for h in (reader.fieldnames or [])]
-        missing = [c for c in required if c not in header]
-        if missing:
-            raise InputError(f"{path}: missing column(s) {', '.join(missing)}; "
-                             f"the header must start with {','.join(required)}")
-        reader.fieldnames = header
-        for line, row in enumerate(reader, start=2):
-            yield line, {k: (v.strip() if isinstance(v, str) else v) for k, v in row.items()}
+        try:
+            yield from _parse(path, handle, required)
+        except UnicodeDecodeError as exc:
+            raise InputError(f"{path}: not UTF-8 text (byte {exc.start}); save it as UTF-8 "
+                             "CSV") from exc
+        except csv.Error as exc:
+            raise InputError(f"{path}: not a readable CSV ({exc})") from exc
+
+
+def _parse(path, handle, required):
+    reader = csv.DictReader(handle)
+    header = [h.strip() for h in (reader.fieldnames or [])]
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise InputError(f"{path}: missing column(s) {', '.join(missing)}; "
+                         f"the header must start with {','.join(required)}")
+    reader.fieldnames = header
+    for line, row in enumerate(reader, start=2):
+        yield line, {k: (v.strip() if isinstance(v, str) else v) for k, v in row.items()}
 
 
 def _number(path, line, row, key, optional=False):

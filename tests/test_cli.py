@@ -30,3 +30,13 @@ def test_parser_accepts_the_spec_forms():
 
 def test_unknown_subcommand_exits_2():
     assert run("calibrate").returncode == 2
+
+
+def test_output_path_that_is_a_file_is_one_line_exit_2(tmp_path):
+    blocker = tmp_path / "afile"
+    blocker.write_text("x", encoding="utf-8")
+    config = tmp_path / "c.yaml"
+    config.write_text("targets: {}\n", encoding="utf-8")
+    proc = run("targets", str(config), "--out", str(blocker / "sheets"))
+    assert proc.returncode == 2, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr

@@ -85,3 +85,9 @@ def test_template_lists_every_key_and_is_current():
         "configs/template.yaml is stale: run `python -m pipeline.config_template > "
         "configs/template.yaml`")
     assert config.load(path) == config.build(config.RunConfig, {}, "", path.parent)
+
+
+@pytest.mark.parametrize("value", [".nan", ".inf", "-.inf"])
+def test_non_finite_numbers_are_refused(tmp_path, value):
+    with pytest.raises(ConfigError, match="adjustment.sigma_px: expected a finite number"):
+        config.load(write(tmp_path, f"adjustment:\n  sigma_px: {value}\n"))

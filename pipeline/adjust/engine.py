@@ -3,6 +3,7 @@
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from pipeline.adjust.normal import linearise
 from pipeline.adjust.prepare import min_points, prepare
 from pipeline.adjust.problem import subset_layout, with_parameters
 from pipeline.adjust.results import AdjustmentResult
@@ -40,6 +41,30 @@ def _first_stage(layout, state, settings):
     return solved[0], solved[3].iterations
 
 
+GROSS_FLOOR_PX = 20.0  # never a gross error below this: unmodelled distortion at the start
+
+
+def _screen_gross_errors(layout, state, settings):
+    """(layout without gross errors, their outlier records) by the residuals at `state`.
+
+    Gross: beyond 10 robust sigmas (1.4826 x median) of all residuals and GROSS_FLOOR_PX.
+    Raises the ConvergenceError again when there is none, so a failure keeps its reason.
+    """
+    residual = np.hypot(*linearise(layout, state).residual_px.T)
+    limit = max(10 * 1.4826 * float(np.median(residual)), GROSS_FLOOR_PX)
+    single_ray_ok = ~layout.point_free | layout.weighted
+    gross = removable(layout, residual > limit, min_points(settings), single_ray_ok)
+    if not gross.any():
+        raise ConvergenceError(f"no convergence within adjustment.max_iterations = "
+                               f"{settings.max_iterations}, and no gross error above "
+                               f"{limit:.0f} px to remove; check start values and model")
+    records = [{"image": layout.images[layout.obs_image[i]],
+                "id": layout.point_ids[layout.obs_point[i]],
+                "normalized_residual": float(residual[i] / layout.sigma_px[i].max())}
+               for i in np.flatnonzero(gross)]
+    return subset_layout(layout, ~gross), records
+
+
 def adjust(observations, reference, camera, settings, initial=None):
     """Adjust io.Observations against an io.Reference with config.CameraConfig `camera` and
     config.AdjustmentConfig `settings`; `initial` optionally gives start values (a dict as in
@@ -55,18 +80,31 @@ def adjust(observations, reference, camera, settings, initial=None):
 
 
 def _adjust(observations, reference, camera, settings, initial):
-    layout, state, warnings = prepare(observations, reference, camera, settings,
+    layout, start, warnings = prepare(observations, reference, camera, settings,
                                       _start(initial))
-    state, first = _first_stage(layout, state, settings) if initial is None else (state, 0)
 
     def solve(layout, state):
         state, lin, normals, info = levenberg_marquardt(
             layout, state, settings.max_iterations, settings.tolerance)
         return state, lin, covariance(layout, state, lin, normals), info.iterations
 
-    state, lin, cov, iterations = solve(layout, state)
-    iterations += first
+    def staged(layout):
+        state, first = _first_stage(layout, start, settings) if initial is None else (start, 0)
+        state, lin, cov, iterations = solve(layout, state)
+        return state, lin, cov, iterations + first
+
     outliers = []
+    try:
+        state, lin, cov, iterations = staged(layout)
+    except ConvergenceError:
+        if not settings.outlier_rejection:
+            raise
+        # A blunder of hundreds of pixels can keep LM from converging at all (and drags the
+        # first stage with it) before data snooping gets a say: screen the residuals at the
+        # start values (per-image resections) robustly, and solve again without them.
+        layout, removed = _screen_gross_errors(layout, start, settings)
+        outliers += removed
+        state, lin, cov, iterations = staged(layout)
     if settings.outlier_rejection:
         single_ray_ok = ~layout.point_free | layout.weighted
         for _ in range(settings.snooping_rounds):

@@ -56,6 +56,13 @@ def _check_observations(obs, settings):
     return sigma
 
 
+def _off_sensor(obs, camera_cfg):
+    """Image points beyond the sensor's pixel area (SPEC section 2: not observed)."""
+    u, v = obs.uv_px[:, 0], obs.uv_px[:, 1]
+    return ((u < -0.5) | (u > camera_cfg.width_px - 0.5)
+            | (v < -0.5) | (v > camera_cfg.height_px - 0.5))
+
+
 def min_points(settings):
     """Image points an image needs: 2 equations each for 6 + its own camera unknowns, with
     redundancy, and at least 4 for an unambiguous resection."""
@@ -123,6 +130,13 @@ def prepare(observations, reference, camera_cfg, settings, initial=None, rng=Non
     elif unknown:
         warnings.add(f"ids not in reference.csv adjusted as tie points (start values by "
                      f"forward intersection): {_names(unknown)}")
+    off = _off_sensor(obs, camera_cfg)
+    if off.any():
+        pairs = [f"{obs.images[k]}/{obs.ids[k]}" for k in np.flatnonzero(off)]
+        warnings.add(f"{int(off.sum())} observations outside the "
+                     f"{camera_cfg.width_px} x {camera_cfg.height_px} px sensor left out: "
+                     f"{_names(pairs)}; check camera.width_px / height_px")
+        keep &= ~off
     _check_coincident(reference, set(obs.ids))
     if settings.mode == "resection":
         checks = np.array([roles.get(i) == "check" for i in obs.ids])

@@ -1,0 +1,38 @@
+"""Measurements the sensor cannot have made are flagged and left out, not adjusted."""
+
+import dataclasses
+
+import numpy as np
+
+from pipeline.adjust import adjust
+from pipeline.adjust.simulate import room_block
+from pipeline.config import AdjustmentConfig
+
+
+def test_points_off_the_sensor_are_left_out_with_a_warning():
+    block = room_block(np.random.default_rng(4), noise_px=0.1)
+    obs = block.observations
+    uv = obs.uv_px.copy()
+    uv[3] = [block.camera.width_px + 40.0, 100.0]
+    moved = dataclasses.replace(obs, uv_px=uv)
+    result = adjust(moved, block.reference, block.camera, AdjustmentConfig())
+    assert result.converged
+    assert any("outside the 4500 x 3000 px sensor" in w and f"{obs.images[3]}/{obs.ids[3]}" in w
+               for w in result.warnings)
+    assert not result.used[3]
+
+
+def test_a_blunder_of_a_thousand_pixels_is_screened_and_listed():
+    block = room_block(np.random.default_rng(5), noise_px=0.1)
+    obs = block.observations
+    uv = obs.uv_px.copy()
+    k = 7
+    uv[k, 0] = 4400.0 if uv[k, 0] < 2250 else 100.0  # still on the sensor
+    moved = dataclasses.replace(obs, uv_px=uv)
+    result = adjust(moved, block.reference, block.camera, AdjustmentConfig(sigma_px=0.1))
+    assert result.converged and result.sigma0_px < 0.12
+    assert {"image": obs.images[k], "id": obs.ids[k]} in [
+        {"image": o["image"], "id": o["id"]} for o in result.outliers]
+    # Beyond it only data snooping's usual false alarms at the 3.29 level (w just above it).
+    others = [o for o in result.outliers if (o["image"], o["id"]) != (obs.images[k], obs.ids[k])]
+    assert all(o["normalized_residual"] < 5 for o in others)

@@ -61,8 +61,14 @@ def measure(cfg, out_dir, force=False):
         log.info("detection: cached in %s", folder)
     shutil.copyfile(folder / "observations.csv", target)
     overlays = tuple(sorted((folder / "overlays").glob("*")))
-    return Measured(io.read_observations(target), target, overlays, _image_summary(folder),
-                    cached)
+    observations = io.read_observations(target)
+    summary = _image_summary(folder)
+    if not len(observations):
+        reasons = "; ".join(f"{r.get('image')}: {r.get('message') or r.get('status')}"
+                            for r in summary[:3])
+        raise InputError(f"no target was identified in any image of input.images ({reasons}); "
+                         f"see {folder / 'detections.csv'}")
+    return Measured(observations, target, overlays, summary, cached)
 
 
 def _image_summary(folder):

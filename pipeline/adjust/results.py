@@ -163,9 +163,9 @@ class AdjustmentResult:
             angle_std = self.cov.s0 * np.sqrt(np.clip(np.diag(jac[a] @ block @ jac[a].T), 0, None))
             ext = self.exterior(image)
             angles = rad_to_gon(ext[3:])
-            # omega in (-100, 300] gon: a camera looking up reads 200 (SPEC section 1, paper
-            # Table 2), not -199.9996 for a slight tilt past the seam at +/-200.
-            angles[0] = angles[0] + 400.0 if angles[0] <= -100.0 else angles[0]
+            # omega in (-199, 201] gon: a camera looking up reads 200 (SPEC section 1, paper
+            # Table 2, the synthetic truth), not -199.9996 for a slight tilt past the seam.
+            angles[0] = angles[0] + 400.0 if angles[0] <= -199.0 else angles[0]
             values = list(ext[:3]) + list(angles)
             stds = list(std[6 * a:6 * a + 3]) + list(rad_to_gon(angle_std))
             out[image] = {n: _entry(v, s) for n, v, s in zip(EXTERIOR_NAMES, values, stds)}

@@ -19,7 +19,12 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
-bench: $(STAMP)
+# The slow tests measure detection on the full-size block: render it once (about 3 min).
+FULL_BLOCK := build/synth_full/truth/observations.csv
+$(FULL_BLOCK): $(STAMP) configs/synth_full.yaml
+	$(BIN)/fisheye synth configs/synth_full.yaml --out build/synth_full
+
+bench: $(STAMP) $(FULL_BLOCK)
 	$(BIN)/python -m pytest -q -m slow
 	$(BIN)/python -m bench
 

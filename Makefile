@@ -21,7 +21,7 @@ test: $(STAMP)
 
 # The slow tests measure detection on the full-size block: render it once (about 3 min).
 FULL_BLOCK := build/synth_full/truth/observations.csv
-$(FULL_BLOCK): $(STAMP) configs/synth_full.yaml
+$(FULL_BLOCK): configs/synth_full.yaml | $(STAMP)
 	$(BIN)/fisheye synth configs/synth_full.yaml --out build/synth_full
 
 bench: $(STAMP) $(FULL_BLOCK)

@@ -18,6 +18,7 @@ from pipeline.adjust.statistics import (
     reduced_labels,
 )
 from pipeline.camera import (
+    EXTERIOR_NAMES,
     PARAM_INDEX,
     PARAM_NAMES,
     angles_from_matrix,
@@ -25,8 +26,6 @@ from pipeline.camera import (
     rad_to_gon,
 )
 from pipeline.orient.geometry import rotation_from_vector
-
-EXTERIOR_NAMES = ("X0", "Y0", "Z0", "omega", "phi", "kappa")
 
 
 def _angle_jacobian(rotation, eps=1e-6):

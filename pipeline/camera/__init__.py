@@ -7,6 +7,7 @@ from pipeline.camera.collinearity import (
     project_object_with_jacobians,
 )
 from pipeline.camera.frames import (
+    EXTERIOR_NAMES,
     angles_from_matrix,
     gon_to_rad,
     image_mm_to_pixel,
@@ -27,7 +28,8 @@ from pipeline.camera.projections import PROJECTIONS, get_projection
 MODEL_NAMES = tuple(PROJECTIONS)
 
 __all__ = [
-    "GROUPS", "MODEL_NAMES", "PARAM_INDEX", "PARAM_NAMES", "PARAM_UNITS", "PROJECTIONS",
+    "EXTERIOR_NAMES", "GROUPS", "MODEL_NAMES", "PARAM_INDEX", "PARAM_NAMES", "PARAM_UNITS",
+    "PROJECTIONS",
     "Camera", "angles_from_matrix", "get_projection", "gon_to_rad", "image_mm_to_pixel",
     "incidence_angle", "object_to_camera", "parameter_vector", "pixel_to_image_mm", "project",
     "project_object", "project_object_with_jacobians", "project_with_jacobians", "rad_to_gon",

@@ -6,6 +6,8 @@ Radians inside the package, gon only at the edges (files, reports).
 import numpy as np
 
 GON_PER_RAD = 200.0 / np.pi
+# Exterior orientation as files and reports name it: metres, then gon (SPEC section 4).
+EXTERIOR_NAMES = ("X0", "Y0", "Z0", "omega", "phi", "kappa")
 
 
 def gon_to_rad(angle_gon):

@@ -7,7 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pipeline.camera import pixel_to_image_mm
+from pipeline.camera import EXTERIOR_NAMES, pixel_to_image_mm
 from pipeline.io import atomic_write
 from pipeline.report import figures, tables
 from pipeline.report.residuals import compute_residuals
@@ -123,7 +123,7 @@ def build_report(results, observations, comparison_rows=None, comparison_results
     corr = tables.correlation_body(results)
     parts.append(tables.html_table(["a", "b", "r"], corr) if corr else "<p>none</p>")
     parts.append("<h2>Exterior orientation (m, gon)</h2>")
-    parts.append(tables.html_table(["image", "X0", "Y0", "Z0", "omega", "phi", "kappa"],
+    parts.append(tables.html_table(["image", *EXTERIOR_NAMES],
                                    tables.exterior_body(results)))
     parts.append("<h2>Figures</h2>")
     parts.append(_figure(figures.distortion_curves(distortion_curves_for(results,

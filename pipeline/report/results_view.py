@@ -2,9 +2,7 @@
 
 import numpy as np
 
-from pipeline.camera import PARAM_NAMES, Camera, gon_to_rad
-
-EXTERIOR_NAMES = ("X0", "Y0", "Z0", "omega", "phi", "kappa")
+from pipeline.camera import EXTERIOR_NAMES, PARAM_NAMES, Camera, gon_to_rad
 
 
 def camera_params(results, image=None):

@@ -5,7 +5,7 @@ Comparison rows are dicts with the SPEC comparison.csv columns.
 
 import html
 
-from pipeline.camera import MODEL_NAMES, PARAM_UNITS
+from pipeline.camera import EXTERIOR_NAMES, MODEL_NAMES, PARAM_UNITS
 from pipeline.report import results_view
 
 COMPARISON_COLUMNS = ("adjustment", "model", "parameter_set", "sigma0_px", "rms_X_mm",
@@ -79,11 +79,8 @@ def parameter_body(results, image=None):
 def exterior_body(results):
     body = []
     for name, entry in results["images"].items():
-        cells = [name]
-        for key, unit_digits in (("X0", 4), ("Y0", 4), ("Z0", 4), ("omega", 4), ("phi", 4),
-                                 ("kappa", 4)):
-            cells.append(f"{entry[key]['value']:.{unit_digits}f} +/- {entry[key]['std']:.2g}")
-        body.append(cells)
+        body.append([name] + [f"{entry[key]['value']:.4f} +/- {entry[key]['std']:.2g}"
+                              for key in EXTERIOR_NAMES])
     return body
 
 

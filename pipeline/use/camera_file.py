@@ -11,12 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.camera import PARAM_NAMES, Camera, gon_to_rad, rad_to_gon
+from pipeline.camera import EXTERIOR_NAMES, PARAM_NAMES, Camera, gon_to_rad, rad_to_gon
 from pipeline.errors import InputError
 from pipeline.io import read_json, write_json
 
 FORMAT = "fisheye-camera/1"
-EXTERIOR_NAMES = ("X0", "Y0", "Z0", "omega", "phi", "kappa")
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,7 @@ from pipeline.detect.detector import detect
 from pipeline.detect.imageio import IMAGE_SUFFIXES, read_green
 from pipeline.errors import InputError, PipelineError
 from pipeline.parallel import map_items
+from pipeline.workflow.progress import Progress
 
 QUALITY_COLUMNS = ("kind", "diameter_px", "axis_ratio", "contrast", "fit_rms", "blur_px")
 SUMMARY_COLUMNS = ("image", "status", "found", "coded", "uncoded", "unmatched", "rejected",
@@ -164,17 +165,6 @@ def _read_approximate(path):
     return out
 
 
-def _progress(done, total, name, stream=sys.stderr):
-    if not stream.isatty():
-        return
-    width = 30
-    filled = int(width * done / max(total, 1))
-    stream.write(f"\rdetect [{'#' * filled}{'.' * (width - filled)}] {done}/{total} {name[:30]:30}")
-    if done == total:
-        stream.write("\n")
-    stream.flush()
-
-
 def detect_to_folder(cfg, folder, progress=True):
     """Run detection over all images of cfg.input.images into `folder`; returns the
     ImageResults. Per-image failures are recorded in detections.csv, not raised."""
@@ -194,14 +184,14 @@ def detect_to_folder(cfg, folder, progress=True):
     # then back to the images' order for the files.
     outcomes = {}
     work = functools.partial(process_image, job=job)
-    for k, (path, res) in enumerate(map_items(work, images, cfg.executor, cfg.jobs,
-                                              cfg.scheduler)):
+    bar = Progress(len(images), "detect") if progress else None
+    for path, res in map_items(work, images, cfg.executor, cfg.jobs, cfg.scheduler):
         if isinstance(res, Exception):  # a worker that died outright, not a bad image
             res = ImageResult(Path(path).stem, error=f"{type(res).__name__}: {res}",
                               summary={"status": "failed"})
         outcomes[path] = res
-        if progress:
-            _progress(k + 1, len(images), res.name)
+        if bar is not None:
+            bar.step(res.name)
     results = [outcomes[path] for path in images]
     rows = [r for res in results for r in res.rows]
     io.write_csv(folder / "observations.csv",

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.camera import incidence_angle, object_to_camera
+from pipeline.camera import incidence_angle, project
 from pipeline.report import results_view
 
 
@@ -29,28 +29,16 @@ class Residuals:
 
 def compute_residuals(results, observations):
     """Residuals of the observations the adjustment used (not removed as outliers)."""
+    known, p_cam, params = results_view.observation_rays(results, observations)
+    obs = observations.subset(known)
     removed = {(o["image"], o["id"]) for o in results.get("outliers", [])}
-    pids, xyz, _, _ = results_view.points(results)
-    index = {pid: i for i, pid in enumerate(pids)}
-    keep = np.array([
-        img in results["images"] and pid in index and (img, pid) not in removed
-        for img, pid in zip(observations.images, observations.ids)
-    ], dtype=bool)
-    obs = observations.subset(keep)
-    images = np.array(obs.images, dtype=object)
-    n = len(obs)
-    computed = np.zeros((n, 2))
-    incidence = np.zeros(n)
-    point_idx = np.array([index[pid] for pid in obs.ids], dtype=int)
-    for name in dict.fromkeys(obs.images):
-        sel = images == name
-        cam = results_view.camera(results, name)
-        p_cam = object_to_camera(xyz[point_idx[sel]], results_view.exterior(results, name))
-        computed[sel] = cam.mm_to_px(cam.project_mm(p_cam)[0])
-        incidence[sel] = np.degrees(incidence_angle(p_cam))
-    info = results["camera"]
-    centre = np.array([(info["width_px"] - 1) / 2, (info["height_px"] - 1) / 2])
+    used = np.array([pair not in removed for pair in zip(obs.images, obs.ids)], dtype=bool)
+    obs, p_cam, params = obs.subset(used), p_cam[used], params[used]
+    cam = results_view.camera(results)
+    computed = cam.mm_to_px(project(cam.model, p_cam, params)[0])
+    centre = np.array([(cam.width_px - 1) / 2, (cam.height_px - 1) / 2])
     offset = obs.uv_px - centre
     azimuth = np.degrees(np.arctan2(-offset[:, 1], offset[:, 0])) % 360.0
-    return Residuals(images, np.array(obs.ids, dtype=object), obs.uv_px, obs.uv_px - computed,
-                     incidence, azimuth)
+    return Residuals(np.array(obs.images, dtype=object), np.array(obs.ids, dtype=object),
+                     obs.uv_px, obs.uv_px - computed, np.degrees(incidence_angle(p_cam)),
+                     azimuth)

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from pipeline.camera import EXTERIOR_NAMES, PARAM_NAMES, Camera, gon_to_rad
+from pipeline.camera import EXTERIOR_NAMES, PARAM_NAMES, Camera, gon_to_rad, object_to_camera
 
 
 def camera_params(results, image=None):
@@ -35,6 +35,25 @@ def points(results):
     std = np.array([[results["points"][i][k]["std"] for k in "XYZ"] for i in ids], float)
     roles = tuple(results["points"][i].get("role", "tie") for i in ids)
     return ids, xyz.reshape(-1, 3), std.reshape(-1, 3), roles
+
+
+def observation_rays(results, observations):
+    """Geometry of the observations whose image and point the results hold.
+
+    Returns (known (N,) mask over the observations, camera-frame points (M, 3), camera
+    parameters (M, 10)) for the M known ones, in observation order.
+    """
+    ids, xyz, _, _ = points(results)
+    index = {pid: i for i, pid in enumerate(ids)}
+    known = np.array([img in results["images"] and pid in index
+                      for img, pid in zip(observations.images, observations.ids)], dtype=bool)
+    names = [img for img, k in zip(observations.images, known) if k]
+    point_idx = [index[pid] for pid, k in zip(observations.ids, known) if k]
+    exteriors = {name: exterior(results, name) for name in results["images"]}
+    params = {name: camera_params(results, name) for name in results["images"]}
+    ext = np.array([exteriors[n] for n in names], dtype=float).reshape(-1, 6)
+    p_cam = object_to_camera(xyz[point_idx].reshape(-1, 3), ext)
+    return known, p_cam, np.array([params[n] for n in names], dtype=float).reshape(-1, 10)
 
 
 def parameter_rows(results, image=None):

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from pipeline.camera import MODEL_NAMES, incidence_angle, object_to_camera
+from pipeline.camera import MODEL_NAMES, incidence_angle
 from pipeline.errors import ConvergenceError, InputError
 from pipeline.report import results_view
 from pipeline.workflow.progress import Progress
@@ -57,18 +57,9 @@ def _row(adjustment, model, pset, results):
 
 def below_90_degrees(observations, results):
     """Mask of observations whose ray, in a fisheye result of the block, is under 90 degrees."""
-    ids, xyz, _, _ = results_view.points(results)
-    index = {pid: i for i, pid in enumerate(ids)}
+    known, p_cam, _ = results_view.observation_rays(results, observations)
     keep = np.zeros(len(observations), dtype=bool)
-    images = np.array(observations.images, dtype=object)
-    for name in results["images"]:
-        sel = np.flatnonzero(images == name)
-        known = [k for k in sel if observations.ids[k] in index]
-        if not known:
-            continue
-        pts = xyz[[index[observations.ids[k]] for k in known]]
-        alpha = incidence_angle(object_to_camera(pts, results_view.exterior(results, name)))
-        keep[known] = np.degrees(alpha) < 90.0
+    keep[known] = np.degrees(incidence_angle(p_cam)) < 90.0
     return keep
 
 

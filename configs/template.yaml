@@ -29,7 +29,8 @@ targets:
 input:
   images: ""  # folder or glob of calibration images; relative to this file
   observations: ""  # observations.csv (image,id,u,v[,su,sv]); relative to this file
-  reference: ""  # reference.csv (id,X,Y,Z[,sX,sY,sZ][,role]); relative to this file
+  reference: ""  # reference.csv (id,X,Y,Z[,sX,sY,sZ][,role]); without it the block is bootstrapped from its coded targets; relative to this file
+  distances: ""  # distances.csv (id1,id2,distance_m[,sd_m]): the scale of a run without input.reference; relative to this file
   approximate: ""  # approximate image positions to measure near; relative to this file
   truth: ""  # truth/camera.json of a synthetic block: the report compares the estimates with it; relative to this file
 

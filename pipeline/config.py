@@ -69,7 +69,10 @@ class TargetsConfig:
 class InputConfig:
     images: str = option("", "folder or glob of calibration images", path=True)
     observations: str = option("", "observations.csv (image,id,u,v[,su,sv])", path=True)
-    reference: str = option("", "reference.csv (id,X,Y,Z[,sX,sY,sZ][,role])", path=True)
+    reference: str = option("", "reference.csv (id,X,Y,Z[,sX,sY,sZ][,role]); without it the "
+                            "block is bootstrapped from its coded targets", path=True)
+    distances: str = option("", "distances.csv (id1,id2,distance_m[,sd_m]): the scale of a "
+                            "run without input.reference", path=True)
     approximate: str = option("", "approximate image positions to measure near", path=True)
     truth: str = option("", "truth/camera.json of a synthetic block: the report compares the "
                         "estimates with it", path=True)

@@ -132,6 +132,46 @@ def read_reference(path):
                      np.array(sig, float).reshape(-1, 3), tuple(roles))
 
 
+@dataclass(frozen=True)
+class Distances:
+    """Taped distances or scale bars: id1, id2 (N,), distance_m (N,), sd_m (N,) NaN if absent,
+    line (N,) of each in the file (for messages)."""
+
+    path: str
+    id1: tuple
+    id2: tuple
+    distance_m: np.ndarray
+    sd_m: np.ndarray
+    line: tuple
+
+    def __len__(self):
+        return len(self.id1)
+
+
+def read_distances(path):
+    """distances.csv (id1,id2,distance_m[,sd_m]); a non-positive distance or sd, a distance
+    from a target to itself and an empty file are InputErrors naming the line."""
+    id1, id2, dist, sd, lines = [], [], [], [], []
+    for line, row in _rows(path, ("id1", "id2", "distance_m")):
+        a, b = row["id1"], row["id2"]
+        if not a or not b:
+            raise InputError(f"{path}:{line}: empty id1 or id2")
+        if a == b:
+            raise InputError(f"{path}:{line}: a distance from {a!r} to itself; name two targets")
+        value = _number(path, line, row, "distance_m")
+        if value <= 0:
+            raise InputError(f"{path}:{line}: distance_m must be positive ({row['distance_m']!r})")
+        id1.append(a)
+        id2.append(b)
+        dist.append(value)
+        sd.append(_number(path, line, row, "sd_m", optional=True))
+        lines.append(line)
+    if not id1:
+        raise InputError(f"{path}: no distances")
+    return Distances(str(path), tuple(id1), tuple(id2), np.array(dist), np.array(sd),
+                     tuple(lines))
+
+
 def read_observations(path):
     images, ids, uv, sig, extra, seen = [], [], [], [], {}, set()
     for line, row in _rows(path, ("image", "id", "u", "v")):

@@ -1,5 +1,8 @@
 """`fisheye adjust CONFIG [--out DIR]`: input.observations + input.reference -> results.json.
 
+Without input.reference the block is bootstrapped from its observations
+(pipeline.adjust.unsurveyed), scaled by input.distances if given, and points.csv is written.
+
 results.json (SPEC section 4) is written atomically beside config.effective.yaml, and only
 for a converged adjustment: a stale one from an earlier run is removed first.
 """
@@ -9,6 +12,7 @@ from pathlib import Path
 
 from pipeline import config, io
 from pipeline.adjust.engine import adjust
+from pipeline.adjust.unsurveyed import adjust_unsurveyed
 from pipeline.errors import ConfigError
 
 log = logging.getLogger(__name__)
@@ -25,11 +29,19 @@ def main(args):
     cfg = config.load(args.config)
     out_dir = Path(args.out) if args.out else Path(cfg.output.dir)
     observations = io.read_observations(_input(cfg, "observations"))
-    reference = io.read_reference(_input(cfg, "reference"))
+    reference = io.read_reference(cfg.input.reference) if cfg.input.reference else None
+    distances = io.read_distances(cfg.input.distances) \
+        if cfg.input.distances and reference is None else None
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "results.json").unlink(missing_ok=True)
-    result = adjust(observations, reference, cfg.camera, cfg.adjustment)
-    io.write_json(out_dir / "results.json", result.to_json())
+    if reference is None:  # no survey: bootstrapped from the coded targets, points.csv
+        outcome = adjust_unsurveyed(observations, cfg.camera, cfg.adjustment, distances)
+        result, results = outcome.result, outcome.results
+        io.write_reference(out_dir / "points.csv", outcome.points)
+    else:
+        result = adjust(observations, reference, cfg.camera, cfg.adjustment)
+        results = result.to_json()
+    io.write_json(out_dir / "results.json", results)
     config.dump(cfg, out_dir / "config.effective.yaml")
     print(f"adjust: {cfg.adjustment.mode} {cfg.camera.model}, sigma0 {result.sigma0_px:.4f} px, "
           f"{len(result.outliers)} outliers removed, {len(result.warnings)} warnings -> "

@@ -2,7 +2,8 @@
 
 Per image (in parallel processes, config `jobs`): read the green channel, detect discs and
 markers, identify (verified coded ids, matched uncoded discs) or, with input.approximate,
-measure the listed targets near their positions. Writes to the output folder:
+measure the listed targets near their positions. Without input.reference only coded targets are
+identified (by their marker). Writes to the output folder:
 
 - observations.csv: image,id,u,v,su,sv plus quality columns (kind, diameter_px, axis_ratio,
   contrast, fit_rms, blur_px);
@@ -132,6 +133,9 @@ def _measure(name, green, job):
             if id(d) in index:
                 ids[index[id(d)]], status[index[id(d)]] = pid, "guided"
         ok = True
+    elif job.reference is None:  # no survey: coded targets by their marker alone
+        ids, status, ok, message = _coded_only(det.marker_ids, cfg.targets.min_coded)
+        pairs = [(pid, d) for pid, d in zip(ids, det.accepted) if pid is not None]
     else:
         from pipeline.match.identify import identify
 
@@ -156,6 +160,16 @@ def _measure(name, green, job):
     return result
 
 
+def _coded_only(marker_ids, min_coded):
+    """Ids of the detections of an image without reference coordinates: the marker ids.
+    They are verified later, by the bootstrap's RANSAC and the bundle's data snooping."""
+    ids = [None if m is None else str(m) for m in marker_ids]
+    status = ["coded" if i is not None else "uncoded, no reference" for i in ids]
+    n = sum(i is not None for i in ids)
+    ok = n >= min_coded
+    return ids, status, ok, "" if ok else f"{n} coded targets, fewer than targets.min_coded"
+
+
 def _read_approximate(path):
     obs = io.read_observations(path)
     out = {}
@@ -172,10 +186,7 @@ def detect_to_folder(cfg, folder, progress=True):
     images = list_images(cfg.input.images)
     approximate = _read_approximate(cfg.input.approximate) if cfg.input.approximate else None
     reference = None
-    if approximate is None:
-        if not cfg.input.reference:
-            raise InputError("config input.reference is not set: identification needs the "
-                             "reference.csv (or give input.approximate positions)")
+    if approximate is None and cfg.input.reference:
         reference = io.read_reference(cfg.input.reference)
     overlays = folder / "overlays"
     overlays.mkdir(parents=True, exist_ok=True)

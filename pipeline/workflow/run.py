@@ -1,7 +1,9 @@
 """`fisheye run`: load -> detect -> match -> adjust -> report into one output folder.
 
 The folder holds observations.csv, results.json, report.html, config.effective.yaml, run.log
-and, with report.compare, comparison.csv / comparison.md. results.json is written atomically
+and, with report.compare, comparison.csv / comparison.md. Without input.reference the block
+is bootstrapped from its coded targets (pipeline.adjust.unsurveyed) and points.csv holds the
+coordinates it determined. results.json is written atomically
 and only for a converged adjustment; a stale one from an earlier run is removed first.
 """
 
@@ -95,7 +97,9 @@ def _run(cfg, out_dir, force, summary, compare):
     config.dump(cfg, out_dir / "config.effective.yaml")
     stale = out_dir / "results.json"
     stale.unlink(missing_ok=True)
-    reference = stages.read_reference(cfg)
+    reference = stages.read_reference(cfg, required=False)
+    stages.read_distances(cfg, reference)  # bad distances.csv fails before detection
+    (out_dir / "points.csv").unlink(missing_ok=True)
     measured = stages.measure(cfg, out_dir, force)
     summary.image_failures = [row for row in measured.summary if row.get("status") != "ok"]
     for row in summary.image_failures:
@@ -104,7 +108,11 @@ def _run(cfg, out_dir, force, summary, compare):
     summary.images, summary.observations = len(obs.image_names()), len(obs)
     log.info("%d observations in %d images%s", len(obs), summary.images,
              " (detection cached)" if measured.cached else "")
-    results = adjust_to_json(obs, reference, cfg.camera, cfg.adjustment)
+    if reference is None:  # no survey: bootstrap, free network, scale; writes points.csv
+        outcome = stages.adjust_unsurveyed(obs, cfg, out_dir)
+        results, reference = outcome.results, outcome.points
+    else:
+        results = adjust_to_json(obs, reference, cfg.camera, cfg.adjustment)
     io.write_json(out_dir / "results.json", results)
     summary.sigma0_px = results["sigma0_px"]
     log.info("adjustment: sigma0 %.4f px, %s", results["sigma0_px"],

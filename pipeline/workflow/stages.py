@@ -26,11 +26,37 @@ class Measured:
     cached: bool = False
 
 
-def read_reference(cfg):
+def read_reference(cfg, required=True):
+    """input.reference; None when it is not set and not `required` (the block is then
+    bootstrapped from its coded targets, pipeline.adjust.unsurveyed)."""
     if not cfg.input.reference:
+        if not required:
+            return None
         raise InputError("config input.reference is not set: give the reference.csv of the "
                          "object points")
     return io.read_reference(cfg.input.reference)
+
+
+def read_distances(cfg, reference):
+    """input.distances (None when not set); with a reference they are not used, which says so."""
+    if not cfg.input.distances:
+        return None
+    if reference is not None:
+        log.warning("input.distances not used: input.reference gives the scale")
+        return None
+    return io.read_distances(cfg.input.distances)
+
+
+def adjust_unsurveyed(observations, cfg, out_dir):
+    """The unsurveyed adjustment's results.json dict; writes points.csv into out_dir."""
+    from pipeline.adjust.unsurveyed import adjust_unsurveyed as solve
+
+    outcome = solve(observations, cfg.camera, cfg.adjustment, read_distances(cfg, None))
+    io.write_reference(Path(out_dir) / "points.csv", outcome.points)
+    log.info("no reference: bootstrapped from %s and %s, c %.3f mm; scale %s; points.csv "
+             "with %d points", *outcome.bootstrap.pair, outcome.bootstrap.c_mm,
+             outcome.results["scale"], len(outcome.points.ids))
+    return outcome
 
 
 def measure(cfg, out_dir, force=False):

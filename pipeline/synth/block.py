@@ -1,7 +1,9 @@
 """Render a SynthConfig into a synthetic block folder (SPEC section 4 "synthetic block").
 
     images/img_00.png ...    the rendered images (img_00: the central upward station)
-    reference.csv            id,X,Y,Z,role of every target (no sX..sZ: control is fixed)
+    reference.csv            id,X,Y,Z,role of every target (no sX..sZ: control is fixed);
+                             truth/reference.csv instead with survey.reference false
+    distances.csv            with survey.distances: taped distances between coded targets
     config.yaml              a RunConfig for `fisheye run` on this folder
     truth/observations.csv   exact image points of visible disc centres (+ incidence_deg,
                              diameter_px, minor_px)
@@ -49,7 +51,9 @@ def run_config(scene):
                    "pixel_size_mm": cfg.camera.pixel_size_mm, "model": cfg.camera.model,
                    "c_mm": nominal_c},
         "targets": to_dict(cfg.targets),
-        "input": {"images": "images", "reference": "reference.csv"},
+        "input": {"images": "images",
+                  **({"reference": "reference.csv"} if cfg.survey.reference else {}),
+                  **({"distances": "distances.csv"} if cfg.survey.distances else {})},
         "adjustment": {"mode": "bundle",
                        "interior": "per_image_io" if cfg.camera.drift else "common"},
         "output": {"dir": "out"},
@@ -62,11 +66,36 @@ def _write_yaml(path, data, header=""):
     atomic_write(path, lambda h: h.write(header + yaml.safe_dump(data, sort_keys=False)))
 
 
+def taped_pairs(targets, count):
+    """`count` pairs of coded targets on one face, longest first, no target twice: what a
+    tape measure along a wall, floor or ceiling gives."""
+    coded = np.flatnonzero(targets.coded)
+    face = np.array(targets.face, dtype=object)[coded]
+    xyz = targets.centre_m[coded]
+    length = np.linalg.norm(xyz[:, None] - xyz[None], axis=-1)
+    length[face[:, None] != face[None]] = 0.0
+    pairs, used = [], np.zeros(len(coded), bool)
+    for flat in np.argsort(-np.triu(length, 1), axis=None):
+        i, j = np.unravel_index(flat, length.shape)
+        if len(pairs) == count or length[i, j] <= 0:
+            break
+        if not (used[i] or used[j]):
+            pairs.append((coded[i], coded[j]))
+            used[[i, j]] = True
+    return pairs
+
+
 def write_truth(scene, out_dir):
     """Everything of the block except the images."""
-    out, t = Path(out_dir), scene.targets
-    write_csv(out / "reference.csv", ["id", "X", "Y", "Z", "role"],
+    out, t, survey = Path(out_dir), scene.targets, scene.config.survey
+    reference = out / "reference.csv" if survey.reference else out / "truth" / "reference.csv"
+    (out / "reference.csv").unlink(missing_ok=True)  # a block without survey has none
+    write_csv(reference, ["id", "X", "Y", "Z", "role"],
               ([t.ids[j], *t.centre_m[j], t.roles[j]] for j in range(len(t))))
+    if survey.distances:
+        write_csv(out / "distances.csv", ["id1", "id2", "distance_m", "sd_m"],
+                  ([t.ids[i], t.ids[j], float(np.linalg.norm(t.centre_m[i] - t.centre_m[j])),
+                    survey.distance_sd_m] for i, j in taped_pairs(t, survey.distances)))
     _write_yaml(out / "config.yaml", run_config(scene),
                 "# Written by `fisheye synth`: run `fisheye run config.yaml` in this folder.\n")
     write_observations(out / "truth" / "observations.csv", truth_observations(scene),

@@ -89,6 +89,20 @@ class LayoutConfig:
 
 
 @dataclass(frozen=True)
+class SurveyConfig:
+    """What the block's run config is given of the target field."""
+
+    reference: bool = option(True, "the run config names reference.csv; false: a block "
+                             "without surveyed coordinates (the reference is kept as "
+                             "truth/reference.csv)")
+    distances: int = option(0, "taped distances between coded targets on one face, longest "
+                            "first, written to distances.csv and named in the run config",
+                            min=0)
+    distance_sd_m: float = option(0.0001, "sd_m of the taped distances (the distances "
+                                  "themselves are exact)", min=1e-9, unit="m")
+
+
+@dataclass(frozen=True)
 class StationsConfig:
     height_m: float = option(1.35, "height of the central upward station", min=0.0, unit="m")
     convergent: bool = option(True, "add the 9 convergent stations (paper Fig. 8)")
@@ -129,6 +143,7 @@ class SynthConfig:
     camera: TruthCameraConfig = field(default_factory=TruthCameraConfig)
     targets: TargetDesignConfig = field(default_factory=TargetDesignConfig)
     layout: LayoutConfig = field(default_factory=LayoutConfig)
+    survey: SurveyConfig = field(default_factory=SurveyConfig)
     stations: StationsConfig = field(default_factory=StationsConfig)
     render: RenderConfig = field(default_factory=RenderConfig)
     output: OutputConfig = field(default_factory=OutputConfig)

@@ -7,6 +7,8 @@ identified (by their marker). Writes to the output folder:
 
 - observations.csv: image,id,u,v,su,sv plus quality columns (kind, diameter_px, axis_ratio,
   contrast, fit_rms, blur_px);
+- unidentified.csv (without input.reference): the discs no id was given, in the
+  observations form with provisional ids ?K, for multi-image matching;
 - detections.csv: one summary line per image (found, coded, uncoded, unmatched, rejected,
   status, message); an image that fails is a line with its reason, and the batch goes on;
 - overlays/IMAGE.jpg: the diagnostic overlay of each image.
@@ -35,6 +37,7 @@ from pipeline.errors import InputError, PipelineError
 from pipeline.parallel import map_items
 from pipeline.workflow.progress import Progress
 
+UNIDENTIFIED = "unidentified.csv"
 QUALITY_COLUMNS = ("kind", "diameter_px", "axis_ratio", "contrast", "fit_rms", "blur_px")
 SUMMARY_COLUMNS = ("image", "status", "found", "coded", "uncoded", "unmatched", "rejected",
                    "markers_rejected", "seconds", "message")
@@ -70,6 +73,7 @@ def list_images(pattern):
 class ImageResult:
     name: str
     rows: list = field(default_factory=list)      # observation rows
+    unidentified: list = field(default_factory=list)  # rows of discs without id (no reference)
     summary: dict = field(default_factory=dict)
     error: str = ""
 
@@ -147,6 +151,13 @@ def _measure(name, green, job):
         kind = "coded" if d.marker_id is not None and str(d.marker_id) == pid else "uncoded"
         result.rows.append([name, pid, *d.uv_px, *d.std_px, kind, d.diameter_px, d.axis_ratio,
                             d.contrast, d.fit_rms, d.blur_px])
+    if job.reference is None and job.approximate is None:
+        # Provisional ids ?K (K the disc's index) keep the observations form; the run matches
+        # these discs over the oriented images (pipeline.match.multiview).
+        result.unidentified = [[name, f"?{k}", *d.uv_px, *d.std_px, "uncoded", d.diameter_px,
+                                d.axis_ratio, d.contrast, d.fit_rms, d.blur_px]
+                               for k, (pid, d) in enumerate(zip(ids, det.accepted))
+                               if pid is None]
     counts = det.summary()
     result.summary = {
         "status": "ok" if ok else "not identified", "found": counts["found"],
@@ -207,6 +218,10 @@ def detect_to_folder(cfg, folder, progress=True):
     rows = [r for res in results for r in res.rows]
     io.write_csv(folder / "observations.csv",
                  ["image", "id", "u", "v", "su", "sv", *QUALITY_COLUMNS], rows)
+    if reference is None and approximate is None:
+        io.write_csv(folder / UNIDENTIFIED, ["image", "id", "u", "v", "su", "sv",
+                                             *QUALITY_COLUMNS],
+                     [r for res in results for r in res.unidentified])
     io.write_csv(folder / "detections.csv", SUMMARY_COLUMNS,
                  ([res.name, *[res.summary.get(c, "") for c in SUMMARY_COLUMNS[1:]]]
                   for res in results))

@@ -109,8 +109,9 @@ def _run(cfg, out_dir, force, summary, compare):
     log.info("%d observations in %d images%s", len(obs), summary.images,
              " (detection cached)" if measured.cached else "")
     if reference is None:  # no survey: bootstrap, free network, scale; writes points.csv
-        outcome = stages.adjust_unsurveyed(obs, cfg, out_dir)
-        results, reference = outcome.results, outcome.points
+        outcome = stages.adjust_unsurveyed(obs, cfg, out_dir, measured.unidentified)
+        results, reference, obs = outcome.results, outcome.points, outcome.observations
+        summary.observations = len(obs)
     else:
         results = adjust_to_json(obs, reference, cfg.camera, cfg.adjustment)
     io.write_json(out_dir / "results.json", results)

@@ -24,6 +24,7 @@ class Measured:
     overlays: tuple = ()          # detection overlay images
     summary: tuple = ()           # per-image summary rows (name, status, counts...)
     cached: bool = False
+    unidentified: io.Observations | None = None   # discs without id (run without reference)
 
 
 def read_reference(cfg, required=True):
@@ -47,11 +48,15 @@ def read_distances(cfg, reference):
     return io.read_distances(cfg.input.distances)
 
 
-def adjust_unsurveyed(observations, cfg, out_dir):
-    """The unsurveyed adjustment's results.json dict; writes points.csv into out_dir."""
+def adjust_unsurveyed(observations, cfg, out_dir, unidentified=None):
+    """The unsurveyed adjustment (results.json dict in .results); writes points.csv into
+    out_dir and, when uncoded discs were matched, their observations into observations.csv."""
     from pipeline.adjust.unsurveyed import adjust_unsurveyed as solve
 
-    outcome = solve(observations, cfg.camera, cfg.adjustment, read_distances(cfg, None))
+    outcome = solve(observations, cfg.camera, cfg.adjustment, read_distances(cfg, None),
+                    unidentified=unidentified, match_gate=cfg.targets.match_gate)
+    if outcome.observations is not observations:
+        io.write_observations(Path(out_dir) / "observations.csv", outcome.observations)
     io.write_reference(Path(out_dir) / "points.csv", outcome.points)
     log.info("no reference: bootstrapped from %s and %s, c %.3f mm; scale %s; points.csv "
              "with %d points", *outcome.bootstrap.pair, outcome.bootstrap.c_mm,
@@ -89,12 +94,16 @@ def measure(cfg, out_dir, force=False):
     overlays = tuple(sorted((folder / "overlays").glob("*")))
     observations = io.read_observations(target)
     summary = _image_summary(folder)
+    unidentified = None
+    if (folder / detect_command.UNIDENTIFIED).exists():
+        shutil.copyfile(folder / detect_command.UNIDENTIFIED, out_dir / detect_command.UNIDENTIFIED)
+        unidentified = io.read_observations(out_dir / detect_command.UNIDENTIFIED)
     if not len(observations):
         reasons = "; ".join(f"{r.get('image')}: {r.get('message') or r.get('status')}"
                             for r in summary[:3])
         raise InputError(f"no target was identified in any image of input.images ({reasons}); "
                          f"see {folder / 'detections.csv'}")
-    return Measured(observations, target, overlays, summary, cached)
+    return Measured(observations, target, overlays, summary, cached, unidentified)
 
 
 def _image_summary(folder):

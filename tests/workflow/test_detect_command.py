@@ -118,3 +118,24 @@ def test_guided_measurement(block, tmp_path):
     assert err.max() < 0.1
     with open(tmp_path / "det" / "detections.csv") as handle:
         assert "nowhere not found" in next(csv.DictReader(handle))["message"]
+
+
+def test_without_reference_coded_targets_by_marker_and_discs_kept(block, tmp_path):
+    assert run(block / "config.yaml", tmp_path,
+               **{"input.images": str(block / "images"), "input.reference": ""}) == 0
+    obs = io.read_observations(tmp_path / "det" / "observations.csv")
+    truth = io.read_observations(block / "truth" / "observations.csv")
+    err, rows = compare(obs, truth)              # marker ids are the target ids
+    assert err.max() < 0.15 and set(obs.extra["kind"]) == {"coded"}
+    assert run(block / "config.yaml", tmp_path / "ref",
+               **{"input.images": str(block / "images"),
+                  "input.reference": str(block / "reference.csv")}) == 0
+    surveyed = io.read_observations(tmp_path / "ref" / "det" / "observations.csv")
+    coded = {p for p, k in zip(surveyed.ids, surveyed.extra["kind"]) if k == "coded"}
+    assert set(obs.ids) == coded                 # the same coded targets as with a reference
+    discs = io.read_observations(tmp_path / "det" / "unidentified.csv")
+    assert all(p.startswith("?") for p in discs.ids)
+    uncoded = truth.subset([int(p) >= 1000 for p in truth.ids])
+    d = np.linalg.norm(discs.uv_px[:, None] - uncoded.uv_px[None], axis=-1).min(0)
+    big = np.array(uncoded.extra["diameter_px"], float) >= 4.0
+    assert (d[big] < 0.15).mean() >= 0.95        # the uncoded discs are there to be matched

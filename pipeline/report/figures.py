@@ -112,6 +112,28 @@ def stations_and_points(results):
     return fig
 
 
+def recovered_field(results):
+    """Plan (X, Y) and elevation (X, Z) of the points a run without a survey determined, and
+    its stations; matched uncoded targets (ids u<N>) apart from the coded ones."""
+    ids, xyz, _, _ = results_view.points(results)
+    uncoded = np.array([str(p).startswith("u") for p in ids], bool)
+    centres = np.array([results_view.exterior(results, n)[:3] for n in results["images"]])
+    unit = "m" if results.get("scale") == "distances" else "arbitrary unit"
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.8))
+    for ax, (i, j, name) in zip(axes, ((0, 1, "plan"), (0, 2, "elevation"))):
+        for sel, colour, label in ((~uncoded, "tab:blue", "coded"),
+                                   (uncoded, "tab:orange", "uncoded (matched)")):
+            if sel.any():
+                ax.plot(xyz[sel, i], xyz[sel, j], ".", ms=4, color=colour,
+                        label=f"{label} ({int(sel.sum())})")
+        ax.plot(centres[:, i], centres[:, j], "^", ms=6, color="tab:red", label="stations")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_title(name)
+        _finish(ax, f"{'XYZ'[i]} [{unit}]", f"{'XYZ'[j]} [{unit}]", legend=name == "plan")
+    fig.tight_layout()
+    return fig
+
+
 def residuals_against_angles(residuals):
     """Residual length against incidence angle, and radial / tangential parts against azimuth."""
     v = residuals.residual_px

@@ -59,6 +59,11 @@ def _summary(results):
          ", ".join(f"{results['object_precision_rms_mm'][k]:.3f}" for k in "XYZ") + " mm"),
         ("outliers removed", str(len(results.get("outliers", [])))),
     ]
+    if "scale" in results:  # a run without a survey (pipeline.adjust.unsurveyed)
+        factor = results.get("scale_factor")
+        rows.append(("scale", "arbitrary (no reference, no distances)" if factor is None else
+                     f"from {len(results['distances'])} distance(s): factor "
+                     f"{factor['value']:.6g} +/- {factor['std']:.2g}"))
     check = results.get("check_points")
     if check and check.get("n"):
         rows.append(("check points RMS dX, dY, dZ",
@@ -133,6 +138,9 @@ def build_report(results, observations, comparison_rows=None, comparison_results
                          "Radial distortion curves over the image radius (paper Fig. 6)"))
     parts.append(_figure(figures.stations_and_points(results),
                          "Camera stations and object points (paper Fig. 8)"))
+    if "scale" in results:
+        parts.append(_figure(figures.recovered_field(results),
+                             "The recovered target field, plan and elevation (no survey)"))
     parts.append(_figure(figures.residuals_against_angles(residuals),
                          f"Residuals against incidence angle and azimuth "
                          f"(RMS {residuals.rms_px():.3f} px)"))

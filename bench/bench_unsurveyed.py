@@ -29,17 +29,24 @@ from bench.peers.accuracy import grid_error, truth_lens
 from bench.peers.tables import markdown, num
 from pipeline import io
 from pipeline.adjust import adjust
-from pipeline.adjust.simulate import room_block
+from pipeline.adjust.simulate import (
+    TRUTH_PARAMS,
+    box_points,
+    crowded_points,
+    make_block,
+    room_block,
+    room_exteriors,
+)
 from pipeline.adjust.unsurveyed import adjust_unsurveyed
 from pipeline.camera import PARAM_NAMES, Camera, parameter_vector
-from pipeline.config import AdjustmentConfig
+from pipeline.config import AdjustmentConfig, CameraConfig
 from pipeline.orient.geometry import similarity_transform
 from pipeline.workflow.run import run_config
 
 ROOT = Path(__file__).parents[1]
 BLOCKS = {"sample block, 3000 x 2000 px": ROOT / "sample_images",
           "full-size block, 4500 x 3000 px": ROOT / "build" / "synth_full"}
-GATE_PX = 1.0
+ROOM = (4.0, 5.0, 3.0)
 SEEDS = 20
 
 
@@ -185,6 +192,40 @@ def _seeds():
     return rows
 
 
+def _crowded():
+    """Room blocks of 140 coded targets and a crowded uncoded field (250 targets, 80 of them
+    with a neighbour 25-40 mm away), noise 0.1 px, c 20 % off: the unsurveyed adjustment of
+    the coded targets, then the uncoded discs matched over its oriented images."""
+    rows = []
+    for seed in range(3):
+        rng = np.random.default_rng(50 + seed)
+        points = np.vstack([box_points(rng, 140, ROOM), crowded_points(rng, 250, ROOM, 80)])
+        camera = CameraConfig(4500, 3000, 0.008, "equisolid", 1.2 * TRUTH_PARAMS[0])
+        block = make_block(rng, points, room_exteriors(ROOM), TRUTH_PARAMS, camera, 0.1)
+        obs = block.observations
+        is_coded = np.array([int(p[1:]) < 140 for p in obs.ids])
+        discs = obs.subset(~is_coded)
+        provisional = tuple(f"?{k}" for k in range(len(discs)))
+        unidentified = io.Observations(discs.images, provisional, discs.uv_px, discs.sigma_px,
+                                       {})
+        out = adjust_unsurveyed(obs.subset(is_coded), camera, AdjustmentConfig(),
+                                unidentified=unidentified)
+        truth_of = {(i, tuple(uv)): p for i, uv, p in zip(discs.images, discs.uv_px, discs.ids)}
+        groups = {}
+        merged = out.observations
+        for image, pid, uv in zip(merged.images, merged.ids, merged.uv_px):
+            if pid.startswith("u"):
+                groups.setdefault(pid, set()).add(truth_of[(image, tuple(uv))])
+        found = [next(iter(g)) for g in groups.values() if len(g) == 1]
+        wrong = sum(len(g) != 1 for g in groups.values()) + len(found) - len(set(found))
+        views = dict(zip(*np.unique(np.array(discs.ids), return_counts=True)))
+        seen3 = {p for p, c in views.items() if c >= 3}
+        hit = len(set(found) & seen3)
+        rows.append((seed, 330, len(seen3), f"{hit} ({100 * hit / len(seen3):.1f} %)", wrong,
+                     out.results["uncoded"]["ambiguous_rejected"]))
+    return rows
+
+
 def main():
     rows_cam, rows_sum = [], []
     for label, block in BLOCKS.items():
@@ -203,7 +244,12 @@ def main():
              "", f"Bootstrap from the default start over {SEEDS} seeds (observation-level "
              "room blocks, 10 images, 140 coded targets, noise 0.1 px):", "",
              markdown(("start c", "seeds", "success", "max diff. to surveyed run [std]",
-                       "max abs(param - truth) / std"), _seeds())]
+                       "max abs(param - truth) / std"), _seeds()),
+             "", "Uncoded targets among near-ambiguous neighbours (observation level, 10 "
+             "images, 140 coded targets orient the block, then 330 uncoded ones, 80 of them "
+             "25-40 mm from another, are matched over >= 3 images):", "",
+             markdown(("seed", "uncoded targets", "in >= 3 images", "identified",
+                       "wrong ids", "ambiguous hypotheses rejected"), _crowded())]
     return "\n".join(lines)
 
 

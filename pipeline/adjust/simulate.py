@@ -57,6 +57,18 @@ def box_points(rng, n, size):
     return uvw
 
 
+def crowded_points(rng, n, size, twins, spacing_m=(0.025, 0.04)):
+    """box_points plus `twins` neighbours of some of them, spacing_m apart on the same face:
+    near-ambiguous targets (a fifth of a degree from 2 m) for multi-image matching."""
+    points = box_points(rng, n, size)
+    pick = rng.choice(n, twins, replace=False)
+    step = rng.normal(size=(twins, 3))
+    on_face = np.isclose(points[pick], 0.0) | np.isclose(points[pick], np.array(size))
+    step[on_face] = 0.0
+    step *= rng.uniform(*spacing_m, (twins, 1)) / np.linalg.norm(step, axis=1, keepdims=True)
+    return np.vstack([points, points[pick] + step])
+
+
 def _observe(rng, points, exteriors, params, camera, noise_px, min_rays, max_incidence_deg):
     sensor = (camera.width_px, camera.height_px, camera.pixel_size_mm)
     rot = rotation_matrix(exteriors[:, 3:])

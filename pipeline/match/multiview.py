@@ -12,7 +12,9 @@ seed and the point it gives must be found again in at least `min_views` images i
 2. Each seed's point is projected into every oriented image: the disc nearest the projection
    within the gate supports it, unless a second disc lies within `ambiguity` x the gate (that
    image cannot tell them apart and is not counted). The supported rays are intersected again
-   and every ray re-checked against the new point.
+   and every ray re-checked against the new point; a hypothesis whose new point is ambiguous
+   in some image (a point between two near targets) is never accepted, but still counts as a
+   rival below.
 3. Hypotheses with at least `min_views` rays, best first (more rays, then smaller RMS), are
    accepted when none of their discs is taken. A hypothesis that shares a disc with another
    one nearly as good (as many rays, RMS within `ambiguity` x) and is not a part of it is
@@ -118,19 +120,22 @@ def _support(block, points, trees, rows_of, gate_px, ambiguity):
     return rows, ambiguous
 
 
-def _hypotheses(block, rows, uv, rays, image_of, gate_px, min_views):
-    """Re-intersect the supporting rays of each seed; unique (sorted rows, point, rms)."""
+def _hypotheses(block, seeds, support, uv, rays, image_of, gate_px, min_views):
+    """Unique hypotheses (sorted rows, point, rms, clean) grown from the seeds: the rays that
+    support a seed, intersected again and re-checked against the new point. `clean`: at that
+    point the hypothesis is ambiguous in no image (no second disc near its projection)."""
+    rows, _ = support(seeds)
     seed, image = np.nonzero(rows >= 0)
     det = rows[seed, image]
     keep = np.bincount(seed, minlength=len(rows))[seed] >= min_views
     seed, det = seed[keep], det[keep]
     if not len(det):
         return []
-    d_obj = rays[det]
-    points, ok = forward_intersection(d_obj, block.centre[image_of[det]], seed, len(rows))
+    points, ok = forward_intersection(rays[det], block.centre[image_of[det]], seed, len(rows))
     proj, visible = block.project(points)
     err = np.linalg.norm(proj[image_of[det], seed] - uv[det], axis=-1)
     good = ok[seed] & visible[image_of[det], seed] & (err < gate_px)
+    _, ambiguous = support(points)
     out = {}
     for s in np.unique(seed[good]):
         mine = good & (seed == s)
@@ -138,22 +143,25 @@ def _hypotheses(block, rows, uv, rays, image_of, gate_px, min_views):
             key = tuple(sorted(det[mine]))
             rms = float(np.sqrt(np.mean(err[mine] ** 2)))
             if key not in out or rms < out[key][1]:
-                out[key] = (points[s], rms)
-    return [(key, p, r) for key, (p, r) in out.items()]
+                out[key] = (points[s], rms, not ambiguous[s].any())
+    return [(key, *value) for key, value in out.items()]
 
 
 def _select(hypotheses, ambiguity):
     """Greedy acceptance with the ambiguity rule of the module docstring."""
     order = sorted(hypotheses, key=lambda h: (-len(h[0]), h[2]))
     claims = {}
-    for k, (key, _, _) in enumerate(order):
+    for k, (key, _, _, _) in enumerate(order):
         for row in key:
             claims.setdefault(row, []).append(k)
     taken, rejected, accepted, n_ambiguous = set(), set(), [], 0
-    for k, (key, point, rms) in enumerate(order):
+    for k, (key, point, rms, clean) in enumerate(order):
         if k in rejected or taken.intersection(key):
             continue
-        rivals = {r for row in key for r in claims[row]} - {k} - rejected
+        if not clean:  # stays a rival of the others, is never accepted itself
+            n_ambiguous += 1
+            continue
+        rivals = {r for row in key for r in claims[row]} - {k}  # rejected ones still count
         close = [r for r in rivals if not set(order[r][0]) <= set(key)
                  and len(order[r][0]) >= len(key) and order[r][2] < ambiguity * rms]
         if close:
@@ -179,8 +187,10 @@ def match_multiview(block, image_of, uv_px, gate_px, min_views=3, ambiguity=2.0,
     empty = MultiviewMatch((), np.zeros((0, 3)), np.zeros(0), 0)
     if not len(seeds):
         return empty
-    rows, _ = _support(block, seeds, trees, rows_of, gate_px, ambiguity)
-    hypotheses = _hypotheses(block, rows, uv, rays, image_of, gate_px, min_views)
+    def support(points):
+        return _support(block, points, trees, rows_of, gate_px, ambiguity)
+
+    hypotheses = _hypotheses(block, seeds, support, uv, rays, image_of, gate_px, min_views)
     accepted, n_ambiguous = _select(hypotheses, ambiguity)
     if not accepted:
         return MultiviewMatch((), np.zeros((0, 3)), np.zeros(0), n_ambiguous)

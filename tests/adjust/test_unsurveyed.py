@@ -8,10 +8,17 @@ import pytest
 
 from pipeline import io
 from pipeline.adjust import adjust
-from pipeline.adjust.simulate import room_block
+from pipeline.adjust.simulate import (
+    TRUTH_PARAMS,
+    box_points,
+    crowded_points,
+    make_block,
+    room_block,
+    room_exteriors,
+)
 from pipeline.adjust.unsurveyed import adjust_unsurveyed
 from pipeline.camera import PARAM_NAMES
-from pipeline.config import AdjustmentConfig
+from pipeline.config import AdjustmentConfig, CameraConfig
 from pipeline.errors import InputError
 from pipeline.orient.bootstrap import bootstrap
 from pipeline.orient.geometry import similarity_transform
@@ -159,3 +166,37 @@ def test_bootstrap_succeeds_for_20_seeds(factor):
         out = adjust_unsurveyed(blk.observations, off(blk, factor), SETTINGS).results
         for k, (name, entry) in enumerate(common(out).items()):
             assert abs(entry["value"] - blk.params[0, k]) < 4 * entry["std"], (seed, name)
+
+
+def test_uncoded_targets_matched_after_the_coded_bootstrap():
+    """140 coded targets orient the block from c 20 % off; 330 uncoded ones (80 of them 10-20
+    mm from another) are matched over the oriented images with no wrong id."""
+    size = (4.0, 5.0, 3.0)
+    rng = np.random.default_rng(50)
+    points = np.vstack([box_points(rng, 140, size), crowded_points(rng, 250, size, 80,
+                                                                   (0.01, 0.02))])
+    camera = CameraConfig(4500, 3000, 0.008, "equisolid", 1.2 * TRUTH_PARAMS[0])
+    block = make_block(rng, points, room_exteriors(size), TRUTH_PARAMS, camera, 0.1)
+    obs = block.observations
+    coded = np.array([int(p[1:]) < 140 for p in obs.ids])
+    discs = obs.subset(~coded)
+    unidentified = io.Observations(discs.images, tuple(f"?{k}" for k in range(len(discs))),
+                                   discs.uv_px, discs.sigma_px, {})
+    out = adjust_unsurveyed(obs.subset(coded), camera, SETTINGS, unidentified=unidentified)
+    truth = {(i, tuple(uv)): p for i, uv, p in zip(discs.images, discs.uv_px, discs.ids)}
+    groups = {}
+    for image, pid, uv in zip(out.observations.images, out.observations.ids,
+                              out.observations.uv_px):
+        if pid.startswith("u"):
+            groups.setdefault(pid, set()).add(truth[(image, tuple(uv))])
+    assert all(len(g) == 1 for g in groups.values())
+    found = [next(iter(g)) for g in groups.values()]
+    assert len(found) == len(set(found))
+    seen3 = {p for p, c in zip(*np.unique(discs.ids, return_counts=True)) if c >= 3}
+    assert len(set(found) & seen3) >= 0.95 * len(seen3)
+    res = out.results
+    assert res["uncoded"]["identified_targets"] == len(groups)
+    assert set(res["points"]) >= set(groups)
+    for k, name in enumerate(PARAM_NAMES):
+        entry = res["interior"]["common"][name]
+        assert abs(entry["value"] - TRUTH_PARAMS[k]) < 4 * entry["std"], name

@@ -194,12 +194,12 @@ def _seeds():
 
 def _crowded():
     """Room blocks of 140 coded targets and a crowded uncoded field (250 targets, 80 of them
-    with a neighbour 25-40 mm away), noise 0.1 px, c 20 % off: the unsurveyed adjustment of
+    with a neighbour 10-20 mm away), noise 0.1 px, c 20 % off: the unsurveyed adjustment of
     the coded targets, then the uncoded discs matched over its oriented images."""
     rows = []
     for seed in range(3):
         rng = np.random.default_rng(50 + seed)
-        points = np.vstack([box_points(rng, 140, ROOM), crowded_points(rng, 250, ROOM, 80)])
+        points = np.vstack([box_points(rng, 140, ROOM), crowded_points(rng, 250, ROOM, 80, (0.01, 0.02))])
         camera = CameraConfig(4500, 3000, 0.008, "equisolid", 1.2 * TRUTH_PARAMS[0])
         block = make_block(rng, points, room_exteriors(ROOM), TRUTH_PARAMS, camera, 0.1)
         obs = block.observations
@@ -247,7 +247,7 @@ def main():
                        "max abs(param - truth) / std"), _seeds()),
              "", "Uncoded targets among near-ambiguous neighbours (observation level, 10 "
              "images, 140 coded targets orient the block, then 330 uncoded ones, 80 of them "
-             "25-40 mm from another, are matched over >= 3 images):", "",
+             "10-20 mm (2-5 px) from another, are matched over >= 3 images):", "",
              markdown(("seed", "uncoded targets", "in >= 3 images", "identified",
                        "wrong ids", "ambiguous hypotheses rejected"), _crowded())]
     return "\n".join(lines)

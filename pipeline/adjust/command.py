@@ -1,13 +1,13 @@
 """`fisheye adjust CONFIG [--out DIR]`: input.observations + input.reference -> results.json.
 
-results.json (SPEC section 4) is written atomically beside config.effective.yaml, and only
+results.json (docs/conventions.md) is written atomically beside config.effective.yaml, and only
 for a converged adjustment: a stale one from an earlier run is removed first.
 """
 
 import logging
 from pathlib import Path
 
-from pipeline import config, io
+from pipeline import config, io, results
 from pipeline.adjust.engine import adjust
 from pipeline.errors import ConfigError
 
@@ -29,7 +29,7 @@ def main(args):
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "results.json").unlink(missing_ok=True)
     result = adjust(observations, reference, cfg.camera, cfg.adjustment)
-    io.write_json(out_dir / "results.json", result.to_json())
+    results.write(out_dir / "results.json", result.results())
     config.dump(cfg, out_dir / "config.effective.yaml")
     print(f"adjust: {cfg.adjustment.mode} {cfg.camera.model}, sigma0 {result.sigma0_px:.4f} px, "
           f"{len(result.outliers)} outliers removed, {len(result.warnings)} warnings -> "

@@ -1,4 +1,4 @@
-"""AdjustmentResult: the adjusted block, its precision, and the results.json dict (SPEC 4).
+"""AdjustmentResult: the adjusted block, its precision, and its Results (pipeline.results).
 
 Standard deviations are a posteriori: sigma_x = s0 sqrt(q_xx) with s0^2 = vTPv / r, the
 weights being 1 / sigma^2 of each observation in px (image points) or m (control points).
@@ -26,6 +26,7 @@ from pipeline.camera import (
     rad_to_gon,
 )
 from pipeline.orient.geometry import rotation_from_vector
+from pipeline.results import Estimate, ObjectPoint, ResidualTable, Results, Sensor
 
 
 def _angle_jacobian(rotation, eps=1e-6):
@@ -42,7 +43,7 @@ def _angle_jacobian(rotation, eps=1e-6):
 
 def _entry(value, std):
     std = float(std)
-    return {"value": float(value), "std": std if np.isfinite(std) else 0.0}
+    return Estimate(float(value), std if np.isfinite(std) else 0.0)
 
 
 @dataclass(frozen=True)
@@ -151,9 +152,9 @@ class AdjustmentResult:
                     a = layout.images.index(image)
                     per_image.setdefault(image, {})[name] = _entry(self.state.params[a, k],
                                                                    std[c])
-        return {"common": common, "per_image": per_image}
+        return common, per_image
 
-    def _images_json(self):
+    def _exteriors(self):
         layout, std = self.layout, self._std()
         jac = _angle_jacobian(self.state.rotation)
         out = {}
@@ -207,47 +208,46 @@ class AdjustmentResult:
         p_cam = np.einsum("nji,nj->ni", state.rotation[layout.obs_image], d)
         return float(np.degrees(incidence_angle(p_cam)).max()) if len(p_cam) else 0.0
 
-    def to_json(self):
-        """The results.json dict of SPEC section 4 plus the extras later stages use."""
+    def _residual_table(self):
+        layout, order = self.layout, self._input_order
+        return ResidualTable(tuple(layout.images[a] for a in layout.obs_image[order]),
+                             tuple(layout.point_ids[p] for p in layout.obs_point[order]),
+                             layout.uv_px[order], self.lin.residual_px[order])
+
+    def results(self):
+        """The typed Results (pipeline.results) whose to_json() is results.json."""
         layout, settings, cam = self.layout, self.settings, self.camera_cfg
         point_std = self._point_std()
         estimated = layout.point_free
         prec = np.sqrt((point_std[estimated] ** 2).mean(0)) * 1000 if estimated.any() \
             else np.zeros(3)
-        res = self.lin.residual_px
-        norm = np.hypot(res[:, 0], res[:, 1])
-        labels = reduced_labels(layout)
+        norm = np.hypot(*self.lin.residual_px.T)
         offset = 6 * layout.n_images
-        out = {
-            "model": cam.model, "mode": settings.mode, "interior_mode": settings.interior,
-            "converged": bool(self.converged), "iterations": int(self.iterations),
-            "sigma0_px": float(self.sigma0_px),
-            "n_observations": int(layout.n_equations()),
-            "n_unknowns": int(layout.n_unknowns()),
-            "redundancy": int(self.cov.redundancy),
-            "interior": self._interior(),
-            "images": self._images_json(),
-            "points": {
-                pid: {**{ax: _entry(self.state.points[p, i], point_std[p, i])
-                         for i, ax in enumerate("XYZ")}, "role": layout.roles[p]}
-                for p, pid in enumerate(layout.point_ids)},
-            "object_precision_rms_mm": dict(zip("XYZ", map(float, prec))),
-            "correlations": correlations(self.cov.m, labels[offset:], offset)
-            if layout.n_cam else [],
-            "outliers": list(self.outliers),
-            "camera": {"model": cam.model, "width_px": cam.width_px,
-                       "height_px": cam.height_px, "pixel_size_mm": cam.pixel_size_mm},
-            "parameters_estimated": list(layout.estimated),
-            "datum": "control" if settings.mode == "resection" else settings.datum,
-            "residuals": {"rms_px": float(np.sqrt((norm**2).mean())),
-                          "max_px": float(norm.max())},
-            "n_image_points": int(len(layout.obs_image)),
-            "max_incidence_deg": self._max_incidence_deg(),
-            "sigma_px_apriori": float(settings.sigma_px),
-            "variance_factor": float(self.cov.variance_factor),
-            "warnings": list(self.warnings),
-        }
-        checks = self._check_points()
-        if checks is not None:
-            out["check_points"] = checks
-        return out
+        common, per_image = self._interior()
+        return Results(
+            model=cam.model, mode=settings.mode, interior_mode=settings.interior,
+            converged=bool(self.converged), iterations=int(self.iterations),
+            sigma0_px=float(self.sigma0_px), n_observations=int(layout.n_equations()),
+            n_unknowns=int(layout.n_unknowns()), redundancy=int(self.cov.redundancy),
+            interior_common=common, interior_per_image=per_image, images=self._exteriors(),
+            points={pid: ObjectPoint(tuple(_entry(self.state.points[p, i], point_std[p, i])
+                                           for i in range(3)), layout.roles[p])
+                    for p, pid in enumerate(layout.point_ids)},
+            object_precision_rms_mm=dict(zip("XYZ", map(float, prec))),
+            correlations=tuple(correlations(self.cov.m, reduced_labels(layout)[offset:], offset)
+                               if layout.n_cam else ()),
+            outliers=tuple(self.outliers),
+            camera=Sensor(cam.model, cam.width_px, cam.height_px, cam.pixel_size_mm),
+            parameters_estimated=tuple(layout.estimated),
+            datum="control" if settings.mode == "resection" else settings.datum,
+            residuals={"rms_px": float(np.sqrt((norm**2).mean())), "max_px": float(norm.max())},
+            n_image_points=int(len(layout.obs_image)),
+            max_incidence_deg=self._max_incidence_deg(),
+            sigma_px_apriori=float(settings.sigma_px),
+            variance_factor=float(self.cov.variance_factor), warnings=tuple(self.warnings),
+            check_points=self._check_points(),
+            residual_table=self._residual_table())
+
+    def to_json(self):
+        """The results.json dict (docs/conventions.md)."""
+        return self.results().to_json()

@@ -10,6 +10,7 @@ from pipeline.camera.frames import (
     EXTERIOR_NAMES,
     angles_from_matrix,
     gon_to_rad,
+    image_centre_px,
     image_mm_to_pixel,
     pixel_to_image_mm,
     rad_to_gon,
@@ -30,7 +31,8 @@ MODEL_NAMES = tuple(PROJECTIONS)
 __all__ = [
     "EXTERIOR_NAMES", "GROUPS", "MODEL_NAMES", "PARAM_INDEX", "PARAM_NAMES", "PARAM_UNITS",
     "PROJECTIONS",
-    "Camera", "angles_from_matrix", "get_projection", "gon_to_rad", "image_mm_to_pixel",
+    "Camera", "angles_from_matrix", "get_projection", "gon_to_rad", "image_centre_px",
+    "image_mm_to_pixel",
     "incidence_angle", "object_to_camera", "parameter_vector", "pixel_to_image_mm", "project",
     "project_object", "project_object_with_jacobians", "project_with_jacobians", "rad_to_gon",
     "rotation_matrix", "unproject",

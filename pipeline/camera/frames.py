@@ -18,19 +18,26 @@ def rad_to_gon(angle_rad):
     return np.asarray(angle_rad, dtype=float) * GON_PER_RAD
 
 
+def image_centre_px(width_px, height_px):
+    """(2,) pixel coordinates of the image centre: pixel centres are integers from 0."""
+    return np.array([(width_px - 1) / 2.0, (height_px - 1) / 2.0])
+
+
 def pixel_to_image_mm(uv_px, width_px, height_px, pixel_size_mm):
     """(..., 2) pixel (u right, v down, origin at the top-left pixel centre) -> image mm (y up)."""
     uv = np.asarray(uv_px, dtype=float)
-    x = (uv[..., 0] - (width_px - 1) / 2.0) * pixel_size_mm
-    y = -(uv[..., 1] - (height_px - 1) / 2.0) * pixel_size_mm
+    cu, cv = image_centre_px(width_px, height_px)
+    x = (uv[..., 0] - cu) * pixel_size_mm
+    y = -(uv[..., 1] - cv) * pixel_size_mm
     return np.stack([x, y], axis=-1)
 
 
 def image_mm_to_pixel(xy_mm, width_px, height_px, pixel_size_mm):
     """Inverse of :func:`pixel_to_image_mm`."""
     xy = np.asarray(xy_mm, dtype=float)
-    u = xy[..., 0] / pixel_size_mm + (width_px - 1) / 2.0
-    v = -xy[..., 1] / pixel_size_mm + (height_px - 1) / 2.0
+    cu, cv = image_centre_px(width_px, height_px)
+    u = xy[..., 0] / pixel_size_mm + cu
+    v = -xy[..., 1] / pixel_size_mm + cv
     return np.stack([u, v], axis=-1)
 
 

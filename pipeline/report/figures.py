@@ -13,7 +13,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from pipeline.camera import rotation_matrix  # noqa: E402
-from pipeline.report import results_view  # noqa: E402
 
 MODEL_COLOURS = {"equidistant": "tab:blue", "equisolid": "tab:green", "orthographic": "tab:red",
                  "stereographic": "tab:purple", "perspective": "tab:gray"}
@@ -89,7 +88,7 @@ def residual_vectors(residuals, image, width_px, height_px, magnification=None):
 
 def stations_and_points(results):
     """Fig. 8: object points by role and camera stations with their viewing directions."""
-    ids, xyz, _, roles = results_view.points(results)
+    ids, xyz, _, roles = results.point_arrays()
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     roles = np.array(roles)
@@ -98,8 +97,8 @@ def stations_and_points(results):
         if sel.any():
             ax.scatter(*xyz[sel].T, s=6, color=colour, label=f"{role} ({sel.sum()})")
     span = np.ptp(xyz, axis=0).max() if len(xyz) else 1.0
-    for name in results["images"]:
-        ext = results_view.exterior(results, name)
+    for name in results.images:
+        ext = results.exterior(name)
         axis = rotation_matrix(ext[3:]) @ np.array([0.0, 0.0, -1.0]) * 0.15 * span
         ax.quiver(*ext[:3], *axis, color="tab:red", lw=1.2)
         ax.text(*ext[:3], f" {name}", fontsize=6)

@@ -11,7 +11,6 @@ from pipeline.camera import EXTERIOR_NAMES, pixel_to_image_mm
 from pipeline.io import atomic_write
 from pipeline.report import figures, tables
 from pipeline.report.residuals import compute_residuals
-from pipeline.report.results_view import camera_params
 
 STYLE = """
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }
@@ -48,18 +47,18 @@ def _thumbnail(path, max_side=900):
 
 def _summary(results):
     rows = [
-        ("model", results["model"]), ("mode", results["mode"]),
-        ("interior orientation", results["interior_mode"]),
-        ("datum", results.get("datum", "")),
-        ("converged", f"{results['converged']} after {results['iterations']} iterations"),
-        ("sigma0", f"{results['sigma0_px']:.4f} px"),
+        ("model", results.model), ("mode", results.mode),
+        ("interior orientation", results.interior_mode),
+        ("datum", results.datum),
+        ("converged", f"{results.converged} after {results.iterations} iterations"),
+        ("sigma0", f"{results.sigma0_px:.4f} px"),
         ("observations / unknowns / redundancy",
-         f"{results['n_observations']} / {results['n_unknowns']} / {results['redundancy']}"),
+         f"{results.n_observations} / {results.n_unknowns} / {results.redundancy}"),
         ("object point precision RMS X, Y, Z",
-         ", ".join(f"{results['object_precision_rms_mm'][k]:.3f}" for k in "XYZ") + " mm"),
-        ("outliers removed", str(len(results.get("outliers", [])))),
+         ", ".join(f"{results.object_precision_rms_mm[k]:.3f}" for k in "XYZ") + " mm"),
+        ("outliers removed", str(len(results.outliers))),
     ]
-    check = results.get("check_points")
+    check = results.check_points
     if check and check.get("n"):
         rows.append(("check points RMS dX, dY, dZ",
                      f"{check['n']} points: "
@@ -69,34 +68,34 @@ def _summary(results):
 
 def distortion_curves_for(results, comparison_results):
     """Curves of the +A bundle result of every compared model, else of this result."""
-    sources = comparison_results or {results["model"]: results}
-    return [(model, model, camera_params(res)) for model, res in sources.items()]
+    sources = comparison_results or {results.model: results}
+    return [(model, model, res.camera_params()) for model, res in sources.items()]
 
 
 def observed_radius_mm(results, residuals):
     """Largest distance of an observed image point from the principal point."""
-    info = results["camera"]
+    info = results.camera
     if not len(residuals.uv_px):
-        return 0.5 * info["pixel_size_mm"] * np.hypot(info["width_px"], info["height_px"])
-    xy = pixel_to_image_mm(residuals.uv_px, info["width_px"], info["height_px"],
-                           info["pixel_size_mm"])
-    return float(np.hypot(*(xy - camera_params(results)[1:3]).T).max())
+        return 0.5 * info.pixel_size_mm * np.hypot(info.width_px, info.height_px)
+    xy = pixel_to_image_mm(residuals.uv_px, info.width_px, info.height_px, info.pixel_size_mm)
+    return float(np.hypot(*(xy - results.camera_params()[1:3]).T).max())
 
 
 def build_report(results, observations, comparison_rows=None, comparison_results=None,
                  overlays=(), truth=None, title="Fisheye calibration report"):
     """The report as an HTML string.
 
-    comparison_rows: SPEC comparison rows (fisheye compare); comparison_results: {model:
-    results dict} used for the distortion curves; overlays: detection overlay image paths;
-    truth: a synthetic block's truth/camera.json dict, compared with the estimates.
+    results: pipeline.results.Results; comparison_rows: comparison.csv rows (fisheye compare);
+    comparison_results: {model: Results} used for the distortion curves; overlays: detection
+    overlay image paths; truth: a synthetic block's truth/camera.json dict, compared with the
+    estimates.
     """
-    info = results["camera"]
+    info = results.camera
     residuals = compute_residuals(results, observations)
     parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
              f"<title>{html.escape(title)}</title><style>{STYLE}</style></head><body>",
              f"<h1>{html.escape(title)}</h1>", "<h2>Summary</h2>", _summary(results)]
-    if not results["converged"]:
+    if not results.converged:
         parts.append("<p class='warn'>The adjustment did not converge; figures show its last "
                      "iterate.</p>")
     if comparison_rows:
@@ -107,15 +106,15 @@ def build_report(results, observations, comparison_rows=None, comparison_results
     parts.append("<h2>Interior orientation (paper Table 2)</h2>")
     parts.append(tables.html_table(["parameter", "value", "std", "unit"],
                                    tables.parameter_body(results)))
-    for image in results["interior"].get("per_image", {}):
+    for image in results.interior_per_image:
         parts.append(f"<h3>Image {html.escape(image)}</h3>")
         parts.append(tables.html_table(["parameter", "value", "std", "unit"],
                                        tables.parameter_body(results, image)))
     if truth is not None:
         parts.append("<h2>Estimates against the synthetic truth</h2>")
-        if truth.get("model") != results["model"]:
+        if truth.get("model") != results.model:
             parts.append(f"<p class='warn'>The truth model is {html.escape(truth['model'])}; "
-                         f"this adjustment used {html.escape(results['model'])}.</p>")
+                         f"this adjustment used {html.escape(results.model)}.</p>")
         parts.append(tables.html_table(["parameter", "truth", "estimate", "std",
                                         "(estimate - truth) / std"],
                                        tables.truth_body(results, truth)))
@@ -128,7 +127,7 @@ def build_report(results, observations, comparison_rows=None, comparison_results
     parts.append("<h2>Figures</h2>")
     parts.append(_figure(figures.distortion_curves(distortion_curves_for(results,
                                                                          comparison_results),
-                                                   info["pixel_size_mm"],
+                                                   info.pixel_size_mm,
                                                    observed_radius_mm(results, residuals)),
                          "Radial distortion curves over the image radius (paper Fig. 6)"))
     parts.append(_figure(figures.stations_and_points(results),
@@ -136,9 +135,9 @@ def build_report(results, observations, comparison_rows=None, comparison_results
     parts.append(_figure(figures.residuals_against_angles(residuals),
                          f"Residuals against incidence angle and azimuth "
                          f"(RMS {residuals.rms_px():.3f} px)"))
-    for image in results["images"]:
-        parts.append(_figure(figures.residual_vectors(residuals, image, info["width_px"],
-                                                      info["height_px"]),
+    for image in results.images:
+        parts.append(_figure(figures.residual_vectors(residuals, image, info.width_px,
+                                                      info.height_px),
                              f"Magnified residual vectors, image {image} (paper Fig. 7)"))
     thumbs = [(Path(p), _thumbnail(p)) for p in overlays]
     thumbs = [(p, data) for p, data in thumbs if data is not None]
@@ -146,12 +145,12 @@ def build_report(results, observations, comparison_rows=None, comparison_results
         parts.append("<h2>Detection overlays</h2><div class='thumbs'>")
         parts += [_img(data, "image/jpeg", p.name) for p, data in thumbs]
         parts.append("</div>")
-    if results.get("outliers"):
+    if results.outliers:
         parts.append("<h2>Removed observations (data snooping)</h2>")
         parts.append(tables.html_table(
             ["image", "id", "normalised residual"],
             [[o["image"], o["id"], f"{o['normalized_residual']:.2f}"]
-             for o in results["outliers"]]))
+             for o in results.outliers]))
     parts.append("</body></html>")
     return "\n".join(parts)
 

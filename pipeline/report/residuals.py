@@ -1,15 +1,16 @@
-"""Image residuals of an adjustment recomputed from results.json and the observations.
+"""Image residuals of an adjustment, with the incidence angle and azimuth of each point.
 
-Independent of the adjustment's internals: every used observation is reprojected through the
-estimated camera and orientation, so a report can be made from the files alone.
+The adjustment's own residuals when the Results hold them (a run); otherwise, for a
+results.json read from disk, every used observation is reprojected through the estimated
+camera and orientation, so a report can be made from the files alone.
 """
 
 from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.camera import incidence_angle, project
-from pipeline.report import results_view
+from pipeline.camera import image_centre_px, incidence_angle, project
+from pipeline.io import Observations
 
 
 @dataclass(frozen=True)
@@ -27,18 +28,39 @@ class Residuals:
         return float(np.sqrt(np.mean(np.sum(self.residual_px**2, axis=1))))
 
 
-def compute_residuals(results, observations):
-    """Residuals of the observations the adjustment used (not removed as outliers)."""
-    known, p_cam, params = results_view.observation_rays(results, observations)
+def _used_observations(results, observations):
+    """(observations, camera-frame points) the adjustment used: known, not removed."""
+    known, p_cam, _ = results.observation_rays(observations)
     obs = observations.subset(known)
-    removed = {(o["image"], o["id"]) for o in results.get("outliers", [])}
+    removed = results.removed()
     used = np.array([pair not in removed for pair in zip(obs.images, obs.ids)], dtype=bool)
-    obs, p_cam, params = obs.subset(used), p_cam[used], params[used]
-    cam = results_view.camera(results)
-    computed = cam.mm_to_px(project(cam.model, p_cam, params)[0])
-    centre = np.array([(cam.width_px - 1) / 2, (cam.height_px - 1) / 2])
-    offset = obs.uv_px - centre
+    return obs.subset(used), p_cam[used]
+
+
+def _reprojected(results, obs, p_cam):
+    """measured - computed image points, reprojected through the results."""
+    _, _, params = results.observation_rays(obs)
+    cam = results.camera_model()
+    return obs.uv_px - cam.mm_to_px(project(cam.model, p_cam, params)[0])
+
+
+def compute_residuals(results, observations):
+    """Residuals of the observations the adjustment used (not removed as outliers).
+
+    A Results from the adjustment carries its residual table: used as it is. One read from
+    results.json does not: the observations are reprojected.
+    """
+    table = results.residual_table
+    if table is not None:
+        obs = Observations(table.images, table.ids, table.uv_px,
+                           np.full(table.uv_px.shape, np.nan), {})
+        _, p_cam, _ = results.observation_rays(obs)
+        residual = table.residual_px
+    else:
+        obs, p_cam = _used_observations(results, observations)
+        residual = _reprojected(results, obs, p_cam)
+    s = results.camera
+    offset = obs.uv_px - image_centre_px(s.width_px, s.height_px)
     azimuth = np.degrees(np.arctan2(-offset[:, 1], offset[:, 0])) % 360.0
     return Residuals(np.array(obs.images, dtype=object), np.array(obs.ids, dtype=object),
-                     obs.uv_px, obs.uv_px - computed, np.degrees(incidence_angle(p_cam)),
-                     azimuth)
+                     obs.uv_px, residual, np.degrees(incidence_angle(p_cam)), azimuth)

@@ -1,12 +1,11 @@
 """Tables of the paper as plain rows, then as markdown, terminal text or HTML.
 
-Comparison rows are dicts with the SPEC comparison.csv columns.
+Comparison rows are dicts with the comparison.csv columns (docs/conventions.md).
 """
 
 import html
 
 from pipeline.camera import EXTERIOR_NAMES, MODEL_NAMES, PARAM_UNITS
-from pipeline.report import results_view
 
 COMPARISON_COLUMNS = ("adjustment", "model", "parameter_set", "sigma0_px", "rms_X_mm",
                       "rms_Y_mm", "rms_Z_mm", "converged")
@@ -70,7 +69,7 @@ def html_table(header, body, css_class=""):
 def parameter_body(results, image=None):
     """Rows name, value, +/- std, unit (paper Table 2 style); fixed parameters say so."""
     body = []
-    for name, value, std, estimated in results_view.parameter_rows(results, image):
+    for name, value, std, estimated in results.parameter_rows(image):
         body.append([name, f"{value:.6g}", f"{std:.3g}" if estimated else "fixed",
                      PARAM_UNITS[name]])
     return body
@@ -78,23 +77,23 @@ def parameter_body(results, image=None):
 
 def exterior_body(results):
     body = []
-    for name, entry in results["images"].items():
-        body.append([name] + [f"{entry[key]['value']:.4f} +/- {entry[key]['std']:.2g}"
+    for name, entry in results.images.items():
+        body.append([name] + [f"{entry[key].value:.4f} +/- {entry[key].std:.2g}"
                               for key in EXTERIOR_NAMES])
     return body
 
 
 def correlation_body(results):
-    return [[c["a"], c["b"], f"{c['r']:+.3f}"] for c in results.get("correlations", [])]
+    return [[c["a"], c["b"], f"{c['r']:+.3f}"] for c in results.correlations]
 
 
 def truth_body(results, truth):
     """Rows name, truth, estimate, std, (estimate - truth) / std for the common parameters.
 
-    truth: a synthetic block's truth/camera.json dict (SPEC section 4).
+    truth: a synthetic block's truth/camera.json dict (docs/conventions.md).
     """
     body = []
-    for name, value, std, estimated in results_view.parameter_rows(results):
+    for name, value, std, estimated in results.parameter_rows():
         true = truth["parameters"].get(name, 0.0)
         ratio = f"{(value - true) / std:+.2f}" if estimated else "fixed"
         body.append([name, f"{true:.6g}", f"{value:.6g}", f"{std:.3g}" if estimated else "-",

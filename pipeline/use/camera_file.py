@@ -1,6 +1,6 @@
 """Load a calibrated camera from results.json, a synth truth/camera.json or our camera file.
 
-Our JSON camera file is the truth/camera.json layout of SPEC section 4 (model, width_px,
+Our JSON camera file is the truth/camera.json layout of docs/conventions.md (model, width_px,
 height_px, pixel_size_mm, parameters, images: {IMAGE: {"parameters", exterior}}) plus a
 "format" tag and, where known, "max_incidence_deg"; so a synth block's truth loads the same way.
 Per-image parameters override the common ones for that image (results.json "per_image").
@@ -14,6 +14,7 @@ import numpy as np
 from pipeline.camera import EXTERIOR_NAMES, PARAM_NAMES, Camera, gon_to_rad, rad_to_gon
 from pipeline.errors import InputError
 from pipeline.io import read_json, write_json
+from pipeline.results import Results
 
 FORMAT = "fisheye-camera/1"
 
@@ -40,8 +41,9 @@ class CameraSet:
 
 def _need(mapping, key, where):
     if not isinstance(mapping, dict) or key not in mapping:
-        raise InputError(f"{where}: missing key {key!r}; expected a results.json (SPEC section 4) "
-                         "or a camera file written by `fisheye export --to json`")
+        raise InputError(f"{where}: missing key {key!r}; expected a results.json "
+                         "(docs/conventions.md) or a camera file written by "
+                         "`fisheye export --to json`")
     return mapping[key]
 
 
@@ -95,26 +97,15 @@ def _max_incidence(data):
 
 
 def _from_results(data, where):
-    interior = _need(data, "interior", where)
-    common_params = _parameters(_need(interior, "common", f"{where}: interior"),
-                                f"{where}: interior.common")
-    sensor = dict(_need(data, "camera", where))
-    sensor.setdefault("model", data.get("model"))
-    common = _camera(sensor, common_params, f"{where}: camera")
-    per_image = {
-        image: _camera(sensor, _parameters(values, f"{where}: interior.per_image.{image}",
-                                           common_params), f"{where}: camera")
-        for image, values in (interior.get("per_image") or {}).items()
-    }
-    exterior = {}
-    for image, entry in (data.get("images") or {}).items():
-        pose = _exterior(entry, f"{where}: images.{image}")
-        if pose is not None:
-            exterior[image] = pose
-    points = [[_number(_need(entry, axis, f"{where}: points.{pid}"), f"{where}: points.{pid}")
-               for axis in "XYZ"] for pid, entry in (data.get("points") or {}).items()]
+    results = Results.from_json(data, where)
+    try:
+        common = results.camera_model()
+        per_image = {image: results.camera_model(image) for image in results.interior_per_image}
+    except KeyError as exc:  # unknown model name from the camera registry
+        raise InputError(f"{where}: camera: {exc.args[0]}") from None
+    exterior = {image: results.exterior(image) for image in results.images}
     return CameraSet(common, per_image, exterior, _max_incidence(data),
-                     np.array(points, float).reshape(-1, 3))
+                     results.point_arrays()[1])
 
 
 def _from_camera_file(data, where):

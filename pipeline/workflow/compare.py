@@ -16,7 +16,6 @@ import numpy as np
 
 from pipeline.camera import MODEL_NAMES, incidence_angle
 from pipeline.errors import ConvergenceError, InputError
-from pipeline.report import results_view
 from pipeline.workflow.progress import Progress
 
 log = logging.getLogger(__name__)
@@ -38,16 +37,16 @@ ADJUSTMENTS = {  # name: (mode, interior)
 
 @dataclasses.dataclass(frozen=True)
 class CompareOutcome:
-    rows: list            # SPEC comparison.csv rows as dicts
-    results: dict         # {(adjustment, model, parameter_set): results dict} of converged runs
+    rows: list            # comparison.csv rows as dicts (docs/conventions.md)
+    results: dict         # {(adjustment, model, parameter_set): Results} of converged runs
 
 
 def _row(adjustment, model, pset, results):
-    converged = bool(results and results.get("converged"))
+    converged = bool(results and results.converged)
     row = {"adjustment": adjustment, "model": model, "parameter_set": pset,
-           "sigma0_px": float(results["sigma0_px"]) if converged else math.nan,
+           "sigma0_px": float(results.sigma0_px) if converged else math.nan,
            "converged": converged}
-    rms = (results or {}).get("object_precision_rms_mm") or {}
+    rms = results.object_precision_rms_mm if results else {}
     # A resection estimates no object points: its RMS columns stay empty.
     with_points = converged and adjustment != "resection"
     for axis in "XYZ":
@@ -57,15 +56,15 @@ def _row(adjustment, model, pset, results):
 
 def below_90_degrees(observations, results):
     """Mask of observations whose ray, in a fisheye result of the block, is under 90 degrees."""
-    known, p_cam, _ = results_view.observation_rays(results, observations)
+    known, p_cam, _ = results.observation_rays(observations)
     keep = np.zeros(len(observations), dtype=bool)
     keep[known] = np.degrees(incidence_angle(p_cam)) < 90.0
     return keep
 
 
 def without_outliers(observations, results):
-    """The observations less those a results dict lists as removed by data snooping."""
-    removed = {(o["image"], o["id"]) for o in results.get("outliers", [])}
+    """The observations less those the Results list as removed by data snooping."""
+    removed = results.removed()
     keep = [(img, pid) not in removed for img, pid in zip(observations.images, observations.ids)]
     return observations.subset(np.array(keep, dtype=bool))
 
@@ -83,7 +82,7 @@ def _single_image(observations, image):
 
 def run_comparison(observations, reference, camera_cfg, adjustment_cfg, adjust,
                    models=MODEL_NAMES, adjustments=tuple(ADJUSTMENTS), resection_image=""):
-    """All comparison adjustments; `adjust(obs, ref, camera_cfg, adjustment_cfg) -> results`.
+    """All comparison adjustments; `adjust(obs, ref, camera_cfg, adjustment_cfg) -> Results`.
 
     Fisheye models run first so their bundle gives the incidence angles that restrict the
     central perspective to rays under 90 degrees.
@@ -111,7 +110,7 @@ def run_comparison(observations, reference, camera_cfg, adjustment_cfg, adjust,
             log.warning("compare %s %s %s: %s", adjustment, model, pset, exc)
             results = None
         rows.append(_row(adjustment, model, pset, results))
-        if results and results.get("converged"):
+        if results and results.converged:
             kept[(adjustment, model, pset)] = results
             if (adjustment == "bundle" and model != "perspective"
                     and (reference_result is None or pset == "+A")):

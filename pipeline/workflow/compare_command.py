@@ -4,7 +4,7 @@ from pipeline import config
 from pipeline.workflow import stages
 from pipeline.workflow.compare import without_outliers
 from pipeline.workflow.compare_output import write_comparison
-from pipeline.workflow.run import adjust_to_json, output_dir
+from pipeline.workflow.run import adjust_results, output_dir
 
 
 def main(args):
@@ -14,8 +14,8 @@ def main(args):
     reference = stages.read_reference(cfg)
     measured = stages.measure(cfg, out_dir)
     # The configured adjustment first, to find gross errors once for all comparison runs.
-    results = adjust_to_json(measured.observations, reference, cfg.camera, cfg.adjustment)
+    results = adjust_results(measured.observations, reference, cfg.camera, cfg.adjustment)
     write_comparison(cfg, without_outliers(measured.observations, results), reference, out_dir,
-                     adjust_to_json)
+                     adjust_results)
     print(f"comparison: {out_dir / 'comparison.csv'}")
     return 0

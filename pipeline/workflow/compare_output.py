@@ -2,7 +2,7 @@
 
 import sys
 
-from pipeline import io
+from pipeline import io, results
 from pipeline.report.tables import COMPARISON_COLUMNS, comparison_markdown
 from pipeline.workflow.compare import run_comparison
 
@@ -19,6 +19,6 @@ def write_comparison(cfg, observations, reference, out_dir, adjust, stream=sys.s
             + comparison_markdown(outcome.rows))
     io.atomic_write(out_dir / "comparison.md", lambda handle: handle.write(text))
     print(text, file=stream)
-    for (adjustment, model, pset), results in outcome.results.items():
-        io.write_json(out_dir / "compare" / f"{adjustment}_{model}_{pset}.json", results)
+    for (adjustment, model, pset), result in outcome.results.items():
+        results.write(out_dir / "compare" / f"{adjustment}_{model}_{pset}.json", result)
     return outcome

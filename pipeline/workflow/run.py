@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 from pipeline import config, io
+from pipeline import results as results_file
 from pipeline.errors import PipelineError
 from pipeline.report.html import write_report
 from pipeline.workflow import stages
@@ -35,11 +36,11 @@ class RunSummary:
     image_failures: list = dataclasses.field(default_factory=list)
 
 
-def adjust_to_json(observations, reference, camera_cfg, settings):
-    """The adjustment as a results.json dict (the engine's result object stays inside)."""
+def adjust_results(observations, reference, camera_cfg, settings):
+    """The adjustment's Results (the engine's result object stays inside)."""
     from pipeline.adjust import adjust
 
-    return adjust(observations, reference, camera_cfg, settings).to_json()
+    return adjust(observations, reference, camera_cfg, settings).results()
 
 
 class _LogToFile:
@@ -104,15 +105,15 @@ def _run(cfg, out_dir, force, summary, compare):
     summary.images, summary.observations = len(obs.image_names()), len(obs)
     log.info("%d observations in %d images%s", len(obs), summary.images,
              " (detection cached)" if measured.cached else "")
-    results = adjust_to_json(obs, reference, cfg.camera, cfg.adjustment)
-    io.write_json(out_dir / "results.json", results)
-    summary.sigma0_px = results["sigma0_px"]
-    log.info("adjustment: sigma0 %.4f px, %s", results["sigma0_px"],
-             "converged" if results["converged"] else "NOT converged")
+    results = adjust_results(obs, reference, cfg.camera, cfg.adjustment)
+    results_file.write(out_dir / "results.json", results)
+    summary.sigma0_px = results.sigma0_px
+    log.info("adjustment: sigma0 %.4f px, %s", results.sigma0_px,
+             "converged" if results.converged else "NOT converged")
     comparison_rows = comparison_results = None
     if compare:
         outcome = write_comparison(cfg, without_outliers(obs, results), reference, out_dir,
-                                   adjust_to_json)
+                                   adjust_results)
         comparison_rows = outcome.rows
         comparison_results = {m: r for (a, m, p), r in outcome.results.items()
                               if a == "bundle" and p == "+A"}
@@ -122,4 +123,4 @@ def _run(cfg, out_dir, force, summary, compare):
                           truth=io.read_json(cfg.input.truth) if cfg.input.truth else None,
                           title=f"Fisheye calibration: {Path(summary.config).name}")
     summary.report = str(report)
-    summary.status = "ok" if results["converged"] else "not converged"
+    summary.status = "ok" if results.converged else "not converged"

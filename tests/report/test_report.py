@@ -42,7 +42,7 @@ def test_report_is_self_contained_with_decodable_figures(tmp_path):
     path = write_report(tmp_path / "report.html", results, obs)
     text = path.read_text(encoding="utf-8")
     images = _decoded_images(text)
-    assert len(images) == 3 + len(results["images"])
+    assert len(images) == 3 + len(results.images)
     assert all(img.startswith(b"\x89PNG") for img in images)
     assert "A1" in text and "-0.930" in text and "img_02" in text
     assert "http" not in text  # nothing fetched from elsewhere
@@ -79,5 +79,5 @@ def test_report_in_headless_chromium(tmp_path):
         driver.save_screenshot(str(tmp_path / "first_screen.png"))
     finally:
         driver.quit()
-    assert counts[0] == 3 + len(results["images"]) and counts[1] == counts[0]
+    assert counts[0] == 3 + len(results.images) and counts[1] == counts[0]
     assert logs == []

@@ -10,6 +10,7 @@ import numpy as np
 from scipy.special import erf
 
 from pipeline.camera import Camera, parameter_vector
+from tests.results_factory import estimates, point, results_for
 
 # The paper's equisolid lens (SPEC section 2) on a 36 x 24 mm sensor, sampled coarsely
 # (720 x 480 px of 0.05 mm) to keep the tests fast; small B and C terms on top.
@@ -21,16 +22,14 @@ def fisheye_camera():
     return Camera("equisolid", 720, 480, 0.05, parameter_vector(PAPER))
 
 
-def results_dict(camera, per_image=None, images=None, **extra):
-    """A results.json (SPEC section 4) holding `camera`, as the adjustment writes it."""
-    common = {n: {"value": v, "std": 0.001} for n, v in camera.parameter_dict().items()}
-    return {
-        "model": camera.model, "mode": "bundle", "interior_mode": "common", "converged": True,
-        "camera": {"model": camera.model, "width_px": camera.width_px,
-                   "height_px": camera.height_px, "pixel_size_mm": camera.pixel_size_mm},
-        "interior": {"common": common, "per_image": per_image or {}},
-        "images": images or {}, **extra,
-    }
+def results_dict(camera, per_image=None, images=None, points=None, **extra):
+    """A results.json dict (docs/conventions.md) holding `camera`, through the codec."""
+    return results_for(
+        camera, std=0.001, **extra,
+        interior_per_image={k: estimates(v) for k, v in (per_image or {}).items()},
+        images={k: estimates(v) for k, v in (images or {}).items()},
+        points={k: point([v[a]["value"] for a in "XYZ"]) for k, v in (points or {}).items()},
+    ).to_json()
 
 
 def write_results(path, camera, **kwargs):

@@ -1,0 +1,277 @@
+"""results.json: the typed, read-only results of an adjustment and its one codec.
+
+`Results.to_json()` is the results.json dict of docs/conventions.md (results.json), key for
+key; `Results.from_json(data, where)` reads one back strictly: a missing key or a value of the
+wrong kind is an InputError naming the file and the key. The adjustment (pipeline.adjust)
+builds a Results; the report, compare, exports and rectify read one.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline import io
+from pipeline.camera import EXTERIOR_NAMES, PARAM_NAMES, Camera, gon_to_rad, object_to_camera
+from pipeline.errors import InputError
+
+XYZ = ("X", "Y", "Z")
+PARAMETER = "camera parameter"
+
+
+def _need(mapping, key, where):
+    if not isinstance(mapping, dict):
+        raise InputError(f"{where}: expected a JSON object")
+    if key not in mapping:
+        raise InputError(f"{where}: missing key {key!r}; expected a results.json "
+                         "(docs/conventions.md) written by `fisheye adjust` or `fisheye run`")
+    return mapping[key]
+
+
+def _number(value, where):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+        raise InputError(f"{where}: expected a finite number, got {value!r}")
+    return value
+
+
+def _mapping(data, key, where):
+    value = _need(data, key, where)
+    if not isinstance(value, dict):
+        raise InputError(f"{where}.{key}: expected a JSON object")
+    return value
+
+
+def _list(data, key, where):
+    value = _need(data, key, where)
+    if not isinstance(value, list):
+        raise InputError(f"{where}.{key}: expected a JSON list")
+    return value
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """An adjusted value and its a posteriori standard deviation (0 for a fixed one)."""
+
+    value: float
+    std: float
+
+    def to_json(self):
+        return {"value": self.value, "std": self.std}
+
+    @classmethod
+    def from_json(cls, data, where):
+        return cls(_number(_need(data, "value", where), f"{where}.value"),
+                   _number(_need(data, "std", where), f"{where}.std"))
+
+
+def _estimates(data, names, what, where, required=True):
+    """{name: Estimate} of the `names` present in `data` (all of them when required)."""
+    if not isinstance(data, dict):
+        raise InputError(f"{where}: expected a JSON object")
+    unknown = sorted(set(data) - set(names))
+    if unknown:
+        raise InputError(f"{where}: unknown {what}(s) {unknown}; valid: {', '.join(names)}")
+    missing = [n for n in names if n not in data] if required else []
+    if missing:
+        raise InputError(f"{where}: {what} {missing[0]!r} missing; give all of "
+                         f"{', '.join(names)}")
+    return {n: Estimate.from_json(data[n], f"{where}.{n}") for n in names if n in data}
+
+
+def _estimates_json(entries):
+    return {name: e.to_json() for name, e in entries.items()}
+
+
+@dataclass(frozen=True)
+class Sensor:
+    model: str
+    width_px: int
+    height_px: int
+    pixel_size_mm: float
+
+    def to_json(self):
+        return {"model": self.model, "width_px": self.width_px, "height_px": self.height_px,
+                "pixel_size_mm": self.pixel_size_mm}
+
+    @classmethod
+    def from_json(cls, data, where):
+        size = [_number(_need(data, k, where), f"{where}.{k}") for k in ("width_px", "height_px")]
+        if any(float(n) != int(n) or n < 1 for n in size):
+            raise InputError(f"{where}: width_px and height_px must be positive integers")
+        return cls(_need(data, "model", where), *size,
+                   _number(_need(data, "pixel_size_mm", where), f"{where}.pixel_size_mm"))
+
+
+@dataclass(frozen=True)
+class ObjectPoint:
+    xyz: tuple            # three Estimates X, Y, Z [m]
+    role: str             # control | check | tie
+
+    def to_json(self):
+        return {**{ax: e.to_json() for ax, e in zip(XYZ, self.xyz)}, "role": self.role}
+
+    @classmethod
+    def from_json(cls, data, where):
+        return cls(tuple(Estimate.from_json(_need(data, ax, where), f"{where}.{ax}")
+                         for ax in XYZ), _need(data, "role", where))
+
+
+@dataclass(frozen=True)
+class ResidualTable:
+    """The image residuals of the used observations (not in results.json)."""
+
+    images: tuple         # (N,) image names
+    ids: tuple            # (N,) point ids
+    uv_px: np.ndarray     # (N, 2) measured
+    residual_px: np.ndarray  # (N, 2) measured - computed
+
+
+# Keys of results.json in the order they are written. Optional: max_incidence_deg (the
+# calibrated field; exports fall back to the adjusted points without it) and check_points.
+SCALARS = ("model", "mode", "interior_mode", "converged", "iterations", "sigma0_px",
+           "n_observations", "n_unknowns", "redundancy")
+TAIL = ("datum", "residuals", "n_image_points", "max_incidence_deg", "sigma_px_apriori",
+        "variance_factor", "warnings")
+
+
+@dataclass(frozen=True)
+class Results:
+    model: str
+    mode: str
+    interior_mode: str
+    converged: bool
+    iterations: int
+    sigma0_px: float
+    n_observations: int
+    n_unknowns: int
+    redundancy: int
+    interior_common: dict         # {parameter: Estimate}
+    interior_per_image: dict      # {image: {parameter: Estimate}}
+    images: dict                  # {image: {exterior name: Estimate}} m and gon
+    points: dict                  # {point id: ObjectPoint}
+    object_precision_rms_mm: dict  # {X, Y, Z: float}
+    correlations: tuple           # ({"a", "b", "r"}, ...) strongest first
+    outliers: tuple               # ({"image", "id", "normalized_residual"}, ...)
+    camera: Sensor
+    parameters_estimated: tuple
+    datum: str
+    residuals: dict               # {"rms_px", "max_px"}
+    n_image_points: int
+    max_incidence_deg: float | None
+    sigma_px_apriori: float
+    variance_factor: float
+    warnings: tuple
+    check_points: dict | None = None
+    residual_table: ResidualTable | None = field(default=None, compare=False, repr=False)
+
+    def to_json(self):
+        out = {k: getattr(self, k) for k in SCALARS}
+        out.update({
+            "interior": {"common": _estimates_json(self.interior_common),
+                         "per_image": {image: _estimates_json(e)
+                                       for image, e in self.interior_per_image.items()}},
+            "images": {image: _estimates_json(e) for image, e in self.images.items()},
+            "points": {pid: p.to_json() for pid, p in self.points.items()},
+            "object_precision_rms_mm": dict(self.object_precision_rms_mm),
+            "correlations": [dict(c) for c in self.correlations],
+            "outliers": [dict(o) for o in self.outliers],
+            "camera": self.camera.to_json(),
+            "parameters_estimated": list(self.parameters_estimated),
+        })
+        out.update({k: getattr(self, k) for k in TAIL
+                    if k != "max_incidence_deg" or self.max_incidence_deg is not None})
+        out["residuals"], out["warnings"] = dict(self.residuals), list(self.warnings)
+        if self.check_points is not None:
+            out["check_points"] = self.check_points
+        return out
+
+    @classmethod
+    def from_json(cls, data, where="results.json"):
+        interior = _mapping(data, "interior", where)
+        per_image = _mapping(interior, "per_image", f"{where}: interior")
+        return cls(
+            **{k: _need(data, k, where) for k in SCALARS + TAIL
+               if k not in ("max_incidence_deg", "warnings")},
+            max_incidence_deg=data.get("max_incidence_deg"),
+            warnings=tuple(_list(data, "warnings", where)),
+            interior_common=_estimates(_need(interior, "common", f"{where}: interior"),
+                                       PARAM_NAMES, PARAMETER, f"{where}: interior.common"),
+            interior_per_image={image: _estimates(e, PARAM_NAMES, PARAMETER,
+                                                  f"{where}: interior.per_image.{image}", False)
+                                for image, e in per_image.items()},
+            images={image: _estimates(e, EXTERIOR_NAMES, "exterior orientation element",
+                                      f"{where}: images.{image}")
+                    for image, e in _mapping(data, "images", where).items()},
+            points={pid: ObjectPoint.from_json(p, f"{where}: points.{pid}")
+                    for pid, p in _mapping(data, "points", where).items()},
+            object_precision_rms_mm=_mapping(data, "object_precision_rms_mm", where),
+            correlations=tuple(_list(data, "correlations", where)),
+            outliers=tuple(_list(data, "outliers", where)),
+            camera=Sensor.from_json(_mapping(data, "camera", where), f"{where}: camera"),
+            parameters_estimated=tuple(_list(data, "parameters_estimated", where)),
+            check_points=data.get("check_points"),  # optional: only with check points
+        )
+
+    # -- array views for the stages that compute with the results --
+
+    def camera_params(self, image=None):
+        """(10,) parameters of `image` (its per-image values override the common ones)."""
+        values = {**self.interior_common, **self.interior_per_image.get(image, {})}
+        return np.array([values[n].value if n in values else 0.0 for n in PARAM_NAMES], float)
+
+    def camera_model(self, image=None):
+        """The calibrated Camera of `image` (or the common one)."""
+        s = self.camera
+        return Camera(s.model, int(s.width_px), int(s.height_px), float(s.pixel_size_mm),
+                      self.camera_params(image))
+
+    def exterior(self, image):
+        """(6,) exterior orientation of `image` in metres and radians."""
+        values = np.array([self.images[image][n].value for n in EXTERIOR_NAMES], float)
+        values[3:] = gon_to_rad(values[3:])
+        return values
+
+    def point_arrays(self):
+        """(ids, xyz (N, 3) m, std (N, 3) m, roles) of the adjusted object points."""
+        ids = tuple(self.points)
+        xyz = np.array([[e.value for e in self.points[i].xyz] for i in ids], float)
+        std = np.array([[e.std for e in self.points[i].xyz] for i in ids], float)
+        return ids, xyz.reshape(-1, 3), std.reshape(-1, 3), tuple(self.points[i].role
+                                                                  for i in ids)
+
+    def removed(self):
+        """{(image, id)} of the observations removed as outliers."""
+        return {(o["image"], o["id"]) for o in self.outliers}
+
+    def parameter_rows(self, image=None):
+        """(name, value, std, estimated) for the camera parameters of `image`."""
+        source = {**self.interior_common, **self.interior_per_image.get(image, {})}
+        return [(n, source[n].value, source[n].std, source[n].std > 0)
+                for n in PARAM_NAMES if n in source]
+
+    def observation_rays(self, observations):
+        """Geometry of the observations whose image and point the results hold.
+
+        Returns (known (N,) mask over the observations, camera-frame points (M, 3), camera
+        parameters (M, 10)) for the M known ones, in observation order.
+        """
+        ids, xyz, _, _ = self.point_arrays()
+        index = {pid: i for i, pid in enumerate(ids)}
+        known = np.array([img in self.images and pid in index
+                          for img, pid in zip(observations.images, observations.ids)], bool)
+        names = [img for img, k in zip(observations.images, known) if k]
+        point_idx = [index[pid] for pid, k in zip(observations.ids, known) if k]
+        exteriors = {name: self.exterior(name) for name in self.images}
+        params = {name: self.camera_params(name) for name in self.images}
+        ext = np.array([exteriors[n] for n in names], float).reshape(-1, 6)
+        p_cam = object_to_camera(xyz[point_idx].reshape(-1, 3), ext)
+        return known, p_cam, np.array([params[n] for n in names], float).reshape(-1, 10)
+
+
+def read(path):
+    """The Results of a results.json file (InputError naming the file and a missing key)."""
+    return Results.from_json(io.read_json(path), str(path))
+
+
+def write(path, results):
+    """results.json, written atomically."""
+    io.write_json(path, results.to_json())

@@ -1,0 +1,60 @@
+"""The results.json codec: what the adjustment writes reads back unchanged, strictly."""
+
+import json
+
+import numpy as np
+import pytest
+
+from pipeline import results
+from pipeline.adjust import adjust
+from pipeline.adjust.simulate import room_block
+from pipeline.config import AdjustmentConfig
+from pipeline.errors import InputError
+from pipeline.report.residuals import compute_residuals
+
+FAST = AdjustmentConfig(max_iterations=30)
+
+
+@pytest.fixture(scope="module")
+def adjusted():
+    block = room_block(np.random.default_rng(5), noise_px=0.2)
+    return (adjust(block.observations, block.reference, block.camera, FAST).results(),
+            block.observations)
+
+
+def test_written_results_read_back_to_the_same_bytes(adjusted, tmp_path):
+    res, _ = adjusted
+    path = tmp_path / "results.json"
+    results.write(path, res)
+    again = results.read(path)
+    assert again == res  # every field, the residual table aside (it is not in the file)
+    results.write(tmp_path / "again.json", again)
+    assert (tmp_path / "again.json").read_bytes() == path.read_bytes()
+
+
+def test_the_files_residuals_are_the_adjustments(adjusted, tmp_path):
+    res, obs = adjusted
+    results.write(tmp_path / "results.json", res)
+    held, recomputed = compute_residuals(res, obs), compute_residuals(
+        results.read(tmp_path / "results.json"), obs)
+    assert list(held.ids) == list(recomputed.ids)
+    np.testing.assert_allclose(held.residual_px, recomputed.residual_px, atol=1e-9)
+    assert 0.15 < held.rms_px() / np.sqrt(2) < 0.25  # the injected 0.2 px per axis
+
+
+def _first(mapping):
+    return next(iter(mapping.values()))
+
+
+@pytest.mark.parametrize("key, holder", [
+    ("sigma0_px", lambda d: d), ("per_image", lambda d: d["interior"]),
+    ("model", lambda d: d["camera"]), ("role", lambda d: _first(d["points"])),
+    ("kappa", lambda d: _first(d["images"])), ("std", lambda d: d["interior"]["common"]["c"]),
+])
+def test_a_missing_key_names_the_file_and_the_key(adjusted, tmp_path, key, holder):
+    data = adjusted[0].to_json()
+    del holder(data)[key]
+    file = tmp_path / "results.json"
+    file.write_text(json.dumps(data), encoding="utf-8")
+    with pytest.raises(InputError, match=rf"^{file}: .*'{key}'"):
+        results.read(file)

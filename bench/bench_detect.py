@@ -13,11 +13,10 @@ import cv2
 import numpy as np
 
 from pipeline import config, io
-from pipeline.camera import Camera, gon_to_rad, project_object
+from pipeline.camera import Camera, gon_to_rad, nominal_camera, project_object
 from pipeline.detect.detector import detect
 from pipeline.detect.imageio import read_green
 from pipeline.match.identify import identify
-from pipeline.workflow.detect_command import nominal_camera
 
 ROOT = Path(__file__).resolve().parents[1]
 FULL = ROOT / "build" / "synth_full"

@@ -14,7 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pipeline.camera import Camera, object_to_camera, parameter_vector
+from pipeline.camera import PAPER_LENS, Camera, object_to_camera, parameter_vector
 from pipeline.cli import main as cli_main
 from pipeline.io import read_reference
 from pipeline.use.camera_file import load_cameras
@@ -22,7 +22,7 @@ from pipeline.use.export import fit_opencv, holds_up_to_deg
 from pipeline.use.rectify import apply_tables, remap_tables
 from pipeline.use.views import PanoramaView, PerspectiveView, view_rotation
 
-PAPER = dict(c=7.9983, x0=-0.1411, y0=-0.0214, A1=0.146e-4, A2=1.845e-6, A3=-5.075e-9)
+PAPER = PAPER_LENS
 DIRECTIONS = [(0.0, 0.0), (35.0, 0.0), (0.0, -35.0), (-30.0, 25.0)]
 
 

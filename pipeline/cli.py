@@ -1,8 +1,8 @@
-"""The `fisheye` command line (SPEC section 5).
+"""The `fisheye` command line (docs/conventions.md, README).
 
-The parser lives here; each subcommand's work lives in its stage, imported only when that
-subcommand runs, as `module:function(args) -> int`. Errors become one line on stderr and the
-SPEC exit status (2 bad input, 1 no convergence); `--debug` shows the traceback.
+The parser lives here, each subcommand in pipeline.commands (its arguments and main), each
+stage's work in its package, imported only when that subcommand runs. Errors become one line
+on stderr and the exit status (2 bad input, 1 no convergence); `--debug` shows the traceback.
 """
 
 import argparse
@@ -11,69 +11,24 @@ import sys
 import traceback
 
 from pipeline import __version__
-from pipeline.errors import NotImplementedYet, PipelineError
+from pipeline.errors import PipelineError
 
-
-def _config_args(parser, many=False):
-    if many:
-        parser.add_argument("configs", nargs="+", metavar="CONFIG.yaml")
-    else:
-        parser.add_argument("config", metavar="CONFIG.yaml")
-    parser.add_argument("--out", metavar="DIR", help="output folder (overrides output.dir)")
-
-
-def _run_args(parser):
-    _config_args(parser, many=True)
-    parser.add_argument("--force", action="store_true", help="ignore cached stage outputs")
-
-
-def _rectify_args(parser):
-    parser.add_argument("results", metavar="RESULTS.json")
-    parser.add_argument("inputs", nargs="+", metavar="INPUT", help="images or folders")
-    parser.add_argument("--view", required=True,
-                        choices=("perspective", "cylindrical", "equirectangular"))
-    parser.add_argument("--out", metavar="DIR")
-    from pipeline.use.options import add_rectify_options  # docs/using.md
-
-    add_rectify_options(parser)
-
-
-def _export_args(parser):
-    parser.add_argument("results", metavar="RESULTS.json")
-    parser.add_argument("--to", required=True, dest="format",
-                        choices=("opencv-fisheye", "opencv", "colmap", "json"))
-    parser.add_argument("--out", required=True, metavar="PATH")
-    from pipeline.use.options import add_export_options
-
-    add_export_options(parser)
-
-
-def _targets_args(parser):
-    _config_args(parser)
-    from pipeline.use.options import add_targets_options
-
-    add_targets_options(parser)
-
-
-# name: (implementation "module:function", help, argument builder)
+# name: help; the command is pipeline.commands.<name> (add_arguments, main).
 COMMANDS = {
-    "run": ("pipeline.workflow.run_command:main",
-            "the whole pipeline: detect, match, adjust, report", _run_args),
-    "detect": ("pipeline.workflow.detect_command:main",
-               "detection and identification only -> observations.csv", _config_args),
-    "adjust": ("pipeline.adjust.command:main",
-               "adjustment from input.observations -> results.json", _config_args),
-    "compare": ("pipeline.workflow.compare_command:main",
-                "every model x parameter set (paper Tables 1, 3, 4)", _config_args),
-    "synth": ("pipeline.synth.command:main",
-              "render a synthetic calibration block with its truth", _config_args),
-    "rectify": ("pipeline.use.rectify_command:main",
-                "perspective / panoramic views", _rectify_args),
-    "export": ("pipeline.use.export_command:main",
-               "opencv-fisheye, opencv, colmap, json", _export_args),
-    "targets": ("pipeline.use.targets_command:main",
-                "printable target sheets (PDF, PNG)", _targets_args),
+    "run": "the whole pipeline: detect, match, adjust, report",
+    "detect": "detection and identification only -> observations.csv",
+    "adjust": "adjustment from input.observations -> results.json",
+    "compare": "every model x parameter set (paper Tables 1, 3, 4)",
+    "synth": "render a synthetic calibration block with its truth",
+    "rectify": "perspective / panoramic views",
+    "export": "opencv-fisheye, opencv, colmap, json",
+    "targets": "printable target sheets (PDF, PNG)",
 }
+
+
+def _command(name):
+    """The command module; each imports its stage only when it runs."""
+    return importlib.import_module(f"pipeline.commands.{name}")
 
 
 def build_parser():
@@ -83,37 +38,12 @@ def build_parser():
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for name, (_, help_text, add_args) in COMMANDS.items():
+    for name, help_text in COMMANDS.items():
         command = sub.add_parser(name, help=help_text, description=help_text)
         command.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                              help="show tracebacks on errors")
-        add_args(command)
+        _command(name).add_arguments(command)
     return parser
-
-
-def _implementation(name):
-    target = COMMANDS[name][0]
-    module_name, func_name = target.split(":")
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as exc:
-        if exc.name and module_name.startswith(exc.name):
-            raise NotImplementedYet("not implemented yet") from exc
-        raise
-    return getattr(module, func_name)
-
-
-# Subcommands whose CONFIG is a run config: checked before the stage runs, so a bad key is
-# reported as such even by a stage that is not built yet.
-RUN_CONFIG_COMMANDS = ("detect", "adjust", "compare", "targets")  # run reports per config
-
-
-def _preflight(args):
-    from pipeline import config
-
-    for path in getattr(args, "configs", None) or [getattr(args, "config", None)]:
-        if path is not None and args.command in RUN_CONFIG_COMMANDS:
-            config.load(path)
 
 
 def _fail(args, message, code):
@@ -128,8 +58,7 @@ def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        _preflight(args)
-        return int(_implementation(args.command)(args) or 0)
+        return int(_command(args.command).main(args) or 0)
     except PipelineError as exc:
         return _fail(args, str(exc), exc.exit_code)
     except OSError as exc:  # an output folder that is a file, a read-only disk, ...

@@ -19,12 +19,6 @@ class InputError(PipelineError):
     exit_code = 2
 
 
-class NotImplementedYet(PipelineError):
-    """A registered subcommand whose stage has not been built (exit 2)."""
-
-    exit_code = 2
-
-
 class ConvergenceError(PipelineError):
     """An adjustment did not converge or its geometry is too weak to solve (exit 1)."""
 

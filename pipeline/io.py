@@ -16,6 +16,12 @@ import numpy as np
 from pipeline.errors import InputError
 
 ROLES = ("control", "check", "tie")
+# Image files by suffix: rasters OpenCV reads, and camera RAW (read through rawpy).
+RASTER_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+RAW_SUFFIXES = frozenset({".nef", ".nrw", ".cr2", ".cr3", ".crw", ".arw", ".srf", ".sr2", ".dng",
+                          ".orf", ".rw2", ".raf", ".pef", ".srw", ".raw", ".rwl", ".3fr", ".iiq",
+                          ".erf", ".kdc", ".dcr", ".mrw", ".x3f"})
+IMAGE_SUFFIXES = frozenset(RASTER_SUFFIXES) | RAW_SUFFIXES
 
 
 @dataclass(frozen=True)
@@ -152,7 +158,8 @@ def read_observations(path):
                         np.array(sig, float).reshape(-1, 2), extra)
 
 
-def _fmt(value):
+def format_value(value):
+    """A csv cell: floats as repr (they read back exactly), NaN empty."""
     if isinstance(value, (float, np.floating)):
         return "" if math.isnan(value) else repr(float(value))
     return str(value)
@@ -164,7 +171,7 @@ def write_csv(path, header, rows):
         writer = csv.writer(handle, lineterminator="\n")
         writer.writerow(header)
         for row in rows:
-            writer.writerow([_fmt(v) for v in row])
+            writer.writerow([format_value(v) for v in row])
     atomic_write(path, body, newline="")
 
 

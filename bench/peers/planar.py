@@ -11,6 +11,7 @@ import numpy as np
 
 from bench.peers.result import Fit, rms_per_coordinate, to_opencv_frame
 from bench.peers.scenario import NOMINAL_C_MM, board_coordinates
+from pipeline.camera import image_centre_px
 
 CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-12)
 
@@ -25,8 +26,8 @@ def opencv_inputs(views):
 def intrinsic_guess(truth, focal_scale=1.0):
     """K from the nominal principal distance and the sensor centre: what a user knows."""
     f = focal_scale * NOMINAL_C_MM / truth.pixel_size_mm
-    return np.array([[f, 0.0, (truth.width_px - 1) / 2], [0.0, f, (truth.height_px - 1) / 2],
-                     [0.0, 0.0, 1.0]])
+    cu, cv = image_centre_px(truth.width_px, truth.height_px)
+    return np.array([[f, 0.0, cu], [0.0, f, cv], [0.0, 0.0, 1.0]])
 
 
 def _to_camera(board_xyz, rvec, tvec):

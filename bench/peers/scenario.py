@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.camera import (
+    PAPER_LENS,
     Camera,
     angles_from_matrix,
     incidence_angle,
@@ -26,7 +27,7 @@ from pipeline.io import Observations, Reference
 ROOM_M = (4.0, 5.0, 3.0)
 SENSOR = (4500, 3000, 0.008)  # W, H px and pitch mm of the paper's Kodak DCS 14n Pro
 NOMINAL_C_MM = 8.0            # what the lens barrel says: every calibrator starts from it
-PAPER_PARAMS = dict(c=7.9983, x0=-0.1411, y0=-0.0214, A1=0.146e-4, A2=1.845e-6, A3=-5.075e-9)
+PAPER_PARAMS = PAPER_LENS
 
 
 @dataclass(frozen=True)

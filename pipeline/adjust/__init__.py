@@ -1,8 +1,6 @@
-"""Adjustment engine: spatial resection and self-calibrating bundle adjustment (SPEC 4, 5)."""
+"""Adjustment engine: spatial resection and self-calibrating bundle adjustment
+(docs/adjustment.md); `adjust` returns an AdjustmentResult whose results() is the Results."""
 
 from pipeline.adjust.engine import adjust
-from pipeline.adjust.results import AdjustmentResult
-from pipeline.orient.resection import ResectionEstimate, refine_exterior, robust_resection
 
-__all__ = ["AdjustmentResult", "ResectionEstimate", "adjust", "refine_exterior",
-           "robust_resection"]
+__all__ = ["adjust"]

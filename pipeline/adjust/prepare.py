@@ -13,7 +13,11 @@ import math
 import numpy as np
 
 from pipeline.adjust.problem import PER_IMAGE_IO, State, build_layout
-from pipeline.camera import Camera, incidence_angle, parameter_vector, rotation_matrix
+from pipeline.camera import (
+    incidence_angle,
+    nominal_camera,
+    rotation_matrix,
+)
 from pipeline.errors import InputError
 from pipeline.orient.resection import forward_intersection, robust_resection
 
@@ -85,12 +89,6 @@ def _images(obs, settings):
         raise InputError(f"mode bundle needs at least 2 images, found {_names(names)}; "
                          "use mode resection for one image")
     return names
-
-
-def nominal_camera(camera_cfg):
-    """c from the config, principal point at the sensor centre, no distortion."""
-    return Camera(camera_cfg.model, camera_cfg.width_px, camera_cfg.height_px,
-                  camera_cfg.pixel_size_mm, parameter_vector(c=camera_cfg.c_mm))
 
 
 def _start_exteriors(obs, ref_index, reference, names, camera, initial, rng, warnings, mode):

@@ -10,14 +10,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.camera import angles_from_matrix, incidence_angle, parameter_vector, rotation_matrix
+from pipeline.camera import (
+    PAPER_LENS,
+    angles_from_matrix,
+    incidence_angle,
+    parameter_vector,
+    rotation_matrix,
+)
 from pipeline.config import CameraConfig
 from pipeline.io import Observations, Reference
 from pipeline.orient.geometry import camera_points, project_px
 
-# The paper's equisolid resection (SPEC section 2) plus small decentering and affinity terms.
-TRUTH_PARAMS = parameter_vector(c=7.9983, x0=-0.1411, y0=-0.0214, A1=0.146e-4, A2=1.845e-6,
-                                A3=-5.075e-9, B1=2.0e-5, B2=-1.5e-5, C1=1.0e-4, C2=-5.0e-5)
+# The paper's equisolid resection plus small decentering and affinity terms.
+TRUTH_PARAMS = parameter_vector(PAPER_LENS, B1=2.0e-5, B2=-1.5e-5, C1=1.0e-4, C2=-5.0e-5)
 SENSOR = (4500, 3000, 0.008)
 
 

@@ -1,6 +1,6 @@
 """Lens models of SPEC section 2: five projections plus the additional parameters A, B, C."""
 
-from pipeline.camera.additional import GROUPS, PARAM_INDEX, PARAM_NAMES, PARAM_UNITS
+from pipeline.camera.additional import GROUPS, PAPER_LENS, PARAM_INDEX, PARAM_NAMES, PARAM_UNITS
 from pipeline.camera.collinearity import (
     object_to_camera,
     project_object,
@@ -19,6 +19,7 @@ from pipeline.camera.frames import (
 from pipeline.camera.model import (
     Camera,
     incidence_angle,
+    nominal_camera,
     parameter_vector,
     project,
     project_with_jacobians,
@@ -29,11 +30,11 @@ from pipeline.camera.projections import PROJECTIONS, get_projection
 MODEL_NAMES = tuple(PROJECTIONS)
 
 __all__ = [
-    "EXTERIOR_NAMES", "GROUPS", "MODEL_NAMES", "PARAM_INDEX", "PARAM_NAMES", "PARAM_UNITS",
-    "PROJECTIONS",
+    "EXTERIOR_NAMES", "GROUPS", "MODEL_NAMES", "PAPER_LENS", "PARAM_INDEX", "PARAM_NAMES",
+    "PARAM_UNITS", "PROJECTIONS",
     "Camera", "angles_from_matrix", "get_projection", "gon_to_rad", "image_centre_px",
-    "image_mm_to_pixel",
-    "incidence_angle", "object_to_camera", "parameter_vector", "pixel_to_image_mm", "project",
-    "project_object", "project_object_with_jacobians", "project_with_jacobians", "rad_to_gon",
-    "rotation_matrix", "unproject",
+    "image_mm_to_pixel", "incidence_angle", "nominal_camera", "object_to_camera",
+    "parameter_vector", "pixel_to_image_mm", "project", "project_object",
+    "project_object_with_jacobians", "project_with_jacobians", "rad_to_gon", "rotation_matrix",
+    "unproject",
 ]

@@ -99,3 +99,8 @@ def remove_correction(xy_reduced, params, max_iter=50, tol_mm=1e-10):
     final = np.linalg.norm(b + correction(b, params) - target, axis=-1)
     ok = converged & (final < tol_mm)
     return b.reshape(shape + (2,)), ok.reshape(shape)
+
+
+# The paper's lens: the equisolid Nikkor 8 mm of its Table 2 (spatial resection), mm units.
+PAPER_LENS = {"c": 7.9983, "x0": -0.1411, "y0": -0.0214, "A1": 0.146e-4, "A2": 1.845e-6,
+              "A3": -5.075e-9}

@@ -151,3 +151,10 @@ class Camera:
 
     def mm_to_px(self, xy_mm):
         return image_mm_to_pixel(xy_mm, self.width_px, self.height_px, self.pixel_size_mm)
+
+
+def nominal_camera(camera_cfg):
+    """The camera a config's camera section describes before calibration: c = c_mm, the
+    principal point at the sensor centre, no distortion (start values, identification)."""
+    return Camera(camera_cfg.model, camera_cfg.width_px, camera_cfg.height_px,
+                  camera_cfg.pixel_size_mm, parameter_vector(c=camera_cfg.c_mm))

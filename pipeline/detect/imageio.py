@@ -15,11 +15,7 @@ import cv2
 import numpy as np
 
 from pipeline.errors import InputError
-
-RAW_SUFFIXES = {".nef", ".nrw", ".cr2", ".cr3", ".crw", ".arw", ".srf", ".sr2", ".dng", ".orf",
-                ".rw2", ".raf", ".pef", ".srw", ".raw", ".rwl", ".3fr", ".iiq", ".erf", ".kdc",
-                ".dcr", ".mrw", ".x3f"}
-IMAGE_SUFFIXES = {".png", ".tif", ".tiff", ".jpg", ".jpeg", ".bmp"} | RAW_SUFFIXES
+from pipeline.io import RAW_SUFFIXES
 
 
 @dataclass(frozen=True)

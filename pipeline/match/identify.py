@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.camera import image_centre_px
 from pipeline.match.resection import Predictor, refine
 from pipeline.orient.resection import robust_resection
 
@@ -44,7 +45,7 @@ class Identification:
 
 def _frame(camera):
     """Image centre (px) and half diagonal (px), the scale of the gates."""
-    centre = np.array([(camera.width_px - 1) / 2.0, (camera.height_px - 1) / 2.0])
+    centre = image_centre_px(camera.width_px, camera.height_px)
     return centre, 0.5 * np.hypot(camera.width_px, camera.height_px)
 
 

@@ -32,7 +32,7 @@ Python API (everything takes or returns SPEC units and frames):
         write one rendered image as the block does (deterministic encoder settings).
     to_linear(image) -> float intensities in [0, 1] of a rendered uint8 / uint16 image.
 
-Command line: `fisheye synth CONFIG.yaml --out DIR` (pipeline.synth.command).
+Command line: `fisheye synth CONFIG.yaml --out DIR` (pipeline.commands.synth).
 """
 
 from pipeline.synth.block import render_image, write_block, write_truth

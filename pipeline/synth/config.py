@@ -8,12 +8,12 @@ with its equisolid 8 mm lens on a 4500 x 3000 px, 8 um sensor (SPEC section 2).
 from dataclasses import dataclass, field
 
 from pipeline.camera import MODEL_NAMES
+from pipeline.camera import PAPER_LENS as PAPER_TABLE_2
 from pipeline.config import OutputConfig, TargetsConfig, build, load, option
 
-# The paper's lens (SPEC section 2); B and C are small additions (a few hundredths of a pixel
-# at the image edge, as the paper found them barely significant) so every term is exercised.
-PAPER_LENS = {"c": 7.9983, "x0": -0.1411, "y0": -0.0214, "A1": 0.146e-4, "A2": 1.845e-6,
-              "A3": -5.075e-9, "B1": 2.4e-6, "B2": -1.6e-6, "C1": 2.0e-5, "C2": -1.0e-5}
+# The paper's lens; B and C are small additions (a few hundredths of a pixel at the image
+# edge, as the paper found them barely significant) so every term is exercised.
+PAPER_LENS = {**PAPER_TABLE_2, "B1": 2.4e-6, "B2": -1.6e-6, "C1": 2.0e-5, "C2": -1.0e-5}
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from pipeline.camera import incidence_angle, object_to_camera
+from pipeline.camera import image_mm_to_pixel, incidence_angle, object_to_camera
 from pipeline.errors import PipelineError
 
 MODELS = ("opencv-fisheye", "opencv-rational")
@@ -114,9 +114,9 @@ class OpenCVFit:
 
 def _start(camera):
     f = camera.params[0] / camera.pixel_size_mm
-    cx = (camera.width_px - 1) / 2 + camera.params[1] / camera.pixel_size_mm
-    cy = (camera.height_px - 1) / 2 - camera.params[2] / camera.pixel_size_mm
-    return f, cx, cy
+    cx, cy = image_mm_to_pixel(camera.params[1:3], camera.width_px, camera.height_px,
+                               camera.pixel_size_mm)
+    return f, float(cx), float(cy)
 
 
 def _unpack(x):

@@ -16,10 +16,11 @@ import numpy as np
 
 from pipeline.camera import Camera, angles_from_matrix, rotation_matrix
 from pipeline.errors import InputError
+from pipeline.io import RASTER_SUFFIXES, write_json
+from pipeline.use.camera_file import CameraSet, camera_file_dict
 
 INTERPOLATIONS = {"linear": cv2.INTER_LINEAR, "cubic": cv2.INTER_CUBIC,
                   "lanczos": cv2.INTER_LANCZOS4}
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 _NO_SOURCE = -1.0e4  # far outside any image, so BORDER_CONSTANT fills it
 
 
@@ -96,13 +97,13 @@ def find_images(inputs):
     files = []
     for item in map(Path, inputs):
         if item.is_dir():
-            files += sorted(p for p in item.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+            files += sorted(p for p in item.iterdir() if p.suffix.lower() in RASTER_SUFFIXES)
         elif item.is_file():
             files.append(item)
         else:
             raise InputError(f"{item}: no such image or folder")
     if not files:
-        raise InputError(f"no images ({', '.join(IMAGE_SUFFIXES)}) in "
+        raise InputError(f"no images ({', '.join(RASTER_SUFFIXES)}) in "
                          f"{', '.join(map(str, inputs))}")
     stems = [p.stem for p in files]
     duplicate = next((s for s in stems if stems.count(s) > 1), None)
@@ -176,3 +177,25 @@ def rectify_files(cameras, view, files, out_dir, interpolation="linear", transpa
     with ThreadPoolExecutor(max_workers=workers) as pool:
         return list(pool.map(lambda f: _rectify_one(f, cameras, cache, view, out_dir,
                                                     interpolation, transparent, sidecar), files))
+
+
+def sidecar_writer(view, cameras, results_path):
+    """A function writing the view description beside each output image.
+
+    For a perspective view it is also a camera file of the virtual pinhole (model
+    perspective, c = focal length), with the view's exterior orientation under "images"
+    when the calibration knows the image's.
+    """
+    def write(stem, camera, path):
+        data = {"view": view.kind, "source_image": stem, "calibration": str(results_path),
+                "width_px": view.width_px, "height_px": view.height_px,
+                "R_camera_from_view": view.rotation.tolist(), **view.describe()}
+        exterior = cameras.exterior.get(stem)
+        poses = {} if exterior is None else {stem: exterior_of_view(exterior, view.rotation)}
+        if view.kind == "perspective":
+            virtual = view_camera(view, camera.pixel_size_mm)
+            data.update(camera_file_dict(CameraSet(virtual, exterior=poses)))
+        elif poses:
+            data["images"] = camera_file_dict(CameraSet(camera, exterior=poses))["images"]
+        write_json(path, data)
+    return write

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.camera import image_centre_px
+
 
 def _rot_x(a):
     c, s = np.cos(a), np.sin(a)
@@ -70,10 +72,10 @@ class PerspectiveView:
 
     @property
     def K(self):
-        """OpenCV camera matrix of the view (z forward, y down; same pixel origin as SPEC)."""
+        """OpenCV camera matrix of the view (z forward, y down; same pixel origin as ours)."""
         f = self.focal_px
-        return np.array([[f, 0.0, (self.width_px - 1) / 2.0],
-                         [0.0, f, (self.height_px - 1) / 2.0], [0.0, 0.0, 1.0]])
+        cu, cv = image_centre_px(self.width_px, self.height_px)
+        return np.array([[f, 0.0, cu], [0.0, f, cv], [0.0, 0.0, 1.0]])
 
     def rays(self, uv_px=None):
         uv = pixel_grid(self.width_px, self.height_px) if uv_px is None else np.asarray(uv_px)

@@ -97,7 +97,7 @@ def _run(cfg, out_dir, force, summary, compare):
     stale = out_dir / "results.json"
     stale.unlink(missing_ok=True)
     reference = stages.read_reference(cfg)
-    measured = stages.measure(cfg, out_dir, force)
+    measured = stages.measure(cfg, out_dir, force, reference)
     summary.image_failures = [row for row in measured.summary if row.get("status") != "ok"]
     for row in summary.image_failures:
         log.warning("image %s: %s (%s)", row.get("image"), row.get("status"), row.get("message"))

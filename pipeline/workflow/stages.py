@@ -33,8 +33,9 @@ def read_reference(cfg):
     return io.read_reference(cfg.input.reference)
 
 
-def measure(cfg, out_dir, force=False):
-    """Observations of the run: from input.observations, else by detection (cached)."""
+def measure(cfg, out_dir, force=False, reference=None):
+    """Observations of the run: from input.observations, else by detection (cached).
+    `reference`: input.reference already read by the caller (detection identifies with it)."""
     out_dir = Path(out_dir)
     target = out_dir / "observations.csv"
     if cfg.input.observations and not cfg.input.images:
@@ -44,9 +45,9 @@ def measure(cfg, out_dir, force=False):
         return Measured(observations, target)
     if not cfg.input.images:
         raise InputError("config input: set images (a folder or glob) or observations (a csv)")
-    from pipeline.workflow import detect_command
+    from pipeline.workflow import measure as measurement
 
-    images = detect_command.list_images(cfg.input.images)
+    images = measurement.list_images(cfg.input.images)
     files = [*images, *(p for p in (cfg.input.reference, cfg.input.approximate) if p)]
     settings = {"camera": config.to_dict(cfg.camera), "targets": config.to_dict(cfg.targets)}
     cache = StageCache(out_dir / ".cache")
@@ -55,14 +56,15 @@ def measure(cfg, out_dir, force=False):
     cached = folder is not None
     if not cached:
         folder = cache.begin("detect", key)
-        detect_command.detect_to_folder(cfg, folder)
+        measured = measurement.detect_to_folder(cfg, folder, reference=reference)
         cache.commit(folder)
+        observations, summary = measured.observations, measured.summary()
     else:
         log.info("detection: cached in %s", folder)
+        observations, summary = io.read_observations(folder / "observations.csv"), \
+            _image_summary(folder)
     shutil.copyfile(folder / "observations.csv", target)
     overlays = tuple(sorted((folder / "overlays").glob("*")))
-    observations = io.read_observations(target)
-    summary = _image_summary(folder)
     if not len(observations):
         reasons = "; ".join(f"{r.get('image')}: {r.get('message') or r.get('status')}"
                             for r in summary[:3])

@@ -5,6 +5,7 @@ import pytest
 
 from pipeline.camera import (
     MODEL_NAMES,
+    PAPER_LENS,
     Camera,
     get_projection,
     incidence_angle,
@@ -18,8 +19,7 @@ from pipeline.camera import (
 )
 
 # Realistic additional parameters (paper Table 2 radial terms, small B and C) at c = 8 mm.
-PARAMS = parameter_vector(c=7.9983, x0=-0.1411, y0=-0.0214, A1=0.146e-4, A2=1.845e-6,
-                          A3=-5.075e-9, B1=2.0e-5, B2=-1.5e-5, C1=1.0e-4, C2=-5.0e-5)
+PARAMS = parameter_vector(PAPER_LENS, B1=2.0e-5, B2=-1.5e-5, C1=1.0e-4, C2=-5.0e-5)
 MAX_DEG = {"perspective": 89.0, "orthographic": 89.0, "equidistant": 179.0,
            "equisolid": 179.0, "stereographic": 179.0}
 
@@ -176,7 +176,7 @@ def test_broadcasting_shapes():
 
 
 def test_pixel_frame_of_camera():
-    cam = Camera.from_parameters("equisolid", 4500, 3000, 0.008, {"c": 7.9983})
+    cam = Camera.from_parameters("equisolid", 4500, 3000, 0.008, {"c": PAPER_LENS["c"]})
     uv, valid = cam.project_px(np.array([0.0, 0.0, -1.0]))
     np.testing.assert_allclose(uv, [2249.5, 1499.5])
     # A point up and to the right in the camera frame (x, y > 0) images right and up (v smaller).

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from pipeline import config, io
+from pipeline.camera import nominal_camera
 from pipeline.detect.detector import detect
 from pipeline.detect.imageio import read_green
 from pipeline.match.identify import identify
-from pipeline.workflow.detect_command import nominal_camera
 
 BLOCK = Path(__file__).resolve().parents[2] / "build" / "synth_full"
 

@@ -4,13 +4,12 @@ with noise, identified with the nominal (distortion-free) camera."""
 import numpy as np
 import pytest
 
-from pipeline.camera import Camera, gon_to_rad, project_object
+from pipeline.camera import PAPER_LENS, Camera, gon_to_rad, project_object
 from pipeline.config import TargetsConfig
 from pipeline.io import Reference
 from pipeline.match.identify import identify
 
-PAPER = {"c": 7.9983, "x0": -0.1411, "y0": -0.0214, "A1": 0.146e-4, "A2": 1.845e-6,
-         "A3": -5.075e-9}
+PAPER = PAPER_LENS
 
 
 def room_points(rng, n=400):

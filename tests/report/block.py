@@ -2,13 +2,12 @@
 
 import numpy as np
 
-from pipeline.camera import PARAM_NAMES, Camera, object_to_camera, parameter_vector
+from pipeline.camera import PAPER_LENS, PARAM_NAMES, Camera, object_to_camera, parameter_vector
 from pipeline.io import Observations
 from pipeline.results import Estimate
 from tests.results_factory import exterior_estimates, point, results_for
 
-TRUTH = parameter_vector(c=7.9983, x0=-0.1411, y0=-0.0214, A1=0.146e-4, A2=1.845e-6,
-                         A3=-5.075e-9)
+TRUTH = parameter_vector(PAPER_LENS)
 
 
 def _observe(rng, cam, xyz, stations, noise_px):

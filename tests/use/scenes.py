@@ -9,13 +9,12 @@ import json
 import numpy as np
 from scipy.special import erf
 
-from pipeline.camera import Camera, parameter_vector
+from pipeline.camera import PAPER_LENS, Camera, parameter_vector
 from tests.results_factory import estimates, point, results_for
 
-# The paper's equisolid lens (SPEC section 2) on a 36 x 24 mm sensor, sampled coarsely
+# The paper's equisolid lens (pipeline.camera.PAPER_LENS) on a 36 x 24 mm sensor, sampled coarsely
 # (720 x 480 px of 0.05 mm) to keep the tests fast; small B and C terms on top.
-PAPER = dict(c=7.9983, x0=-0.1411, y0=-0.0214, A1=0.146e-4, A2=1.845e-6, A3=-5.075e-9,
-             B1=1.0e-5, B2=-2.0e-5, C1=1.0e-4, C2=-5.0e-5)
+PAPER = dict(PAPER_LENS, B1=1.0e-5, B2=-2.0e-5, C1=1.0e-4, C2=-5.0e-5)
 
 
 def fisheye_camera():

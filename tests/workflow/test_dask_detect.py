@@ -3,7 +3,7 @@
 import pytest
 
 from pipeline import config, io
-from pipeline.workflow.detect_command import detect_to_folder
+from pipeline.workflow.measure import detect_to_folder
 from tests.workflow.test_run import ROOT
 
 

@@ -2,11 +2,17 @@
 
 import sys
 
-from pipeline.synth.block import write_block
-from pipeline.synth.config import load_synth_config
+from pipeline.commands import config_arguments
+
+
+def add_arguments(parser):
+    config_arguments(parser)
 
 
 def main(args):
+    from pipeline.synth.block import write_block
+    from pipeline.synth.config import load_synth_config
+
     cfg = load_synth_config(args.config)
     out = args.out or cfg.output.dir
     folder = write_block(cfg, out, log=lambda line: print(line, file=sys.stderr, flush=True))

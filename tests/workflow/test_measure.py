@@ -10,11 +10,11 @@ import pytest
 import yaml
 
 from pipeline import io
+from pipeline.commands import detect as command
 from pipeline.synth.block import render_image, write_truth
 from pipeline.synth.config import synth_config
 from pipeline.synth.scene import build_scene
 from pipeline.synth.sensor import image_path, write_image
-from pipeline.workflow import detect_command as command
 
 # A third of the paper's resolution with discs of 35 mm: target images of 3-12 px like the
 # full-size block's, in a ninth of the pixels.

@@ -1,4 +1,4 @@
-"""`fisheye detect CONFIG [--out DIR]`: every image of input.images -> observations.csv.
+"""Target measurement over a block: every image of input.images -> observations.
 
 Per image (in parallel processes, config `jobs`): read the green channel, detect discs and
 markers, identify (verified coded ids, matched uncoded discs) or, with input.approximate,
@@ -10,13 +10,13 @@ measure the listed targets near their positions. Writes to the output folder:
   status, message); an image that fails is a line with its reason, and the batch goes on;
 - overlays/IMAGE.jpg: the diagnostic overlay of each image.
 
-The detection step is also `detect_to_folder(cfg, folder)` for `fisheye run`.
+`detect_to_folder(cfg, folder)` does it all and returns a Measurement (typed per-image
+results and the observations); `fisheye detect` and `fisheye run` call it.
 """
 
 import functools
 import multiprocessing
 import re
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,13 +24,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pipeline import config, io
-from pipeline.camera import Camera
+from pipeline import io
+from pipeline.camera import nominal_camera
 from pipeline.detect import overlay
 from pipeline.detect.candidates import signal
 from pipeline.detect.detector import detect
-from pipeline.detect.imageio import IMAGE_SUFFIXES, read_green
+from pipeline.detect.imageio import read_green
 from pipeline.errors import InputError, PipelineError
+from pipeline.io import IMAGE_SUFFIXES
 from pipeline.parallel import map_items
 from pipeline.workflow.progress import Progress
 
@@ -81,11 +82,6 @@ class Job:
     reference: object | None
     approximate: dict | None          # image name -> (ids, uv (N, 2))
     overlay_dir: str | None
-
-
-def nominal_camera(cam_cfg):
-    return Camera.from_parameters(cam_cfg.model, cam_cfg.width_px, cam_cfg.height_px,
-                                  cam_cfg.pixel_size_mm, {"c": cam_cfg.c_mm})
 
 
 def process_image(path, job):
@@ -165,18 +161,44 @@ def _read_approximate(path):
     return out
 
 
-def detect_to_folder(cfg, folder, progress=True):
+@dataclass(frozen=True)
+class Measurement:
+    """The measured block: per-image results (in the images' order) and their observations,
+    as written to observations.csv and detections.csv."""
+
+    images: tuple                 # ImageResult per image
+    observations: io.Observations
+
+    def summary(self):
+        """detections.csv rows as {column: text}, the same as reading the file back."""
+        return tuple({"image": res.name, **{c: io.format_value(res.summary.get(c, ""))
+                                            for c in SUMMARY_COLUMNS[1:]}}
+                     for res in self.images)
+
+
+def _observations(results):
+    """io.Observations of the rows, exactly as read_observations reads observations.csv."""
+    rows = [r for res in results for r in res.rows]
+    uv_sigma = np.array([r[2:6] for r in rows], float).reshape(-1, 4)
+    extra = {c: [io.format_value(r[6 + k]) for r in rows] for k, c in enumerate(QUALITY_COLUMNS)}
+    return io.Observations(tuple(r[0] for r in rows), tuple(r[1] for r in rows),
+                           uv_sigma[:, :2].copy(), uv_sigma[:, 2:].copy(), extra)
+
+
+def detect_to_folder(cfg, folder, progress=True, reference=None):
     """Run detection over all images of cfg.input.images into `folder`; returns the
-    ImageResults. Per-image failures are recorded in detections.csv, not raised."""
+    Measurement. Per-image failures are recorded in detections.csv, not raised.
+    `reference`: input.reference when the caller has read it already."""
     folder = Path(folder)
     images = list_images(cfg.input.images)
     approximate = _read_approximate(cfg.input.approximate) if cfg.input.approximate else None
-    reference = None
-    if approximate is None:
+    if approximate is not None:
+        reference = None
+    else:
         if not cfg.input.reference:
             raise InputError("config input.reference is not set: identification needs the "
                              "reference.csv (or give input.approximate positions)")
-        reference = io.read_reference(cfg.input.reference)
+        reference = reference or io.read_reference(cfg.input.reference)
     overlays = folder / "overlays"
     overlays.mkdir(parents=True, exist_ok=True)
     job = Job(cfg, reference, approximate, str(overlays))
@@ -199,24 +221,4 @@ def detect_to_folder(cfg, folder, progress=True):
     io.write_csv(folder / "detections.csv", SUMMARY_COLUMNS,
                  ([res.name, *[res.summary.get(c, "") for c in SUMMARY_COLUMNS[1:]]]
                   for res in results))
-    return results
-
-
-def main(args):
-    cfg = config.load(args.config)
-    out = Path(args.out) if args.out else Path(cfg.output.dir)
-    results = detect_to_folder(cfg, out)
-    for res in results:
-        s = res.summary
-        if res.error:
-            print(f"{res.name}: FAILED: {res.error}", file=sys.stderr)
-        else:
-            print(f"{res.name}: found {s['found']}, coded {s['coded']}, uncoded {s['uncoded']}, "
-                  f"unmatched {s['unmatched']}, rejected {s['rejected']}"
-                  + (f" ({s['message']})" if s.get("message") else ""))
-    n_obs = sum(len(r.rows) for r in results)
-    print(f"observations: {n_obs} in {out / 'observations.csv'}")
-    if not n_obs:
-        raise InputError("no target was identified in any image; see detections.csv and the "
-                         "overlays")
-    return 0
+    return Measurement(tuple(results), _observations(results))

@@ -2,7 +2,12 @@
 
 import sys
 
-from pipeline.workflow.run import run_config
+from pipeline.commands import config_arguments
+
+
+def add_arguments(parser):
+    config_arguments(parser, many=True)
+    parser.add_argument("--force", action="store_true", help="ignore cached stage outputs")
 
 
 def summary_table(summaries):
@@ -19,6 +24,8 @@ def summary_table(summaries):
 
 
 def main(args):
+    from pipeline.workflow.run import run_config
+
     if args.out and len(args.configs) > 1:
         print("fisheye run: error: --out takes one config; give each config its output.dir",
               file=sys.stderr)

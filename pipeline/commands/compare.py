@@ -1,18 +1,24 @@
 """`fisheye compare CONFIG [--out DIR]`: the paper's model-by-parameter-set tables."""
 
 from pipeline import config
-from pipeline.workflow import stages
-from pipeline.workflow.compare import without_outliers
-from pipeline.workflow.compare_output import write_comparison
-from pipeline.workflow.run import adjust_results, output_dir
+from pipeline.commands import config_arguments
+
+
+def add_arguments(parser):
+    config_arguments(parser)
 
 
 def main(args):
+    from pipeline.workflow import stages
+    from pipeline.workflow.compare import without_outliers
+    from pipeline.workflow.compare_output import write_comparison
+    from pipeline.workflow.run import adjust_results, output_dir
+
     cfg = config.load(args.config)
     out_dir = output_dir(cfg, args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
     reference = stages.read_reference(cfg)
-    measured = stages.measure(cfg, out_dir)
+    measured = stages.measure(cfg, out_dir, reference=reference)
     # The configured adjustment first, to find gross errors once for all comparison runs.
     results = adjust_results(measured.observations, reference, cfg.camera, cfg.adjustment)
     write_comparison(cfg, without_outliers(measured.observations, results), reference, out_dir,

@@ -8,7 +8,7 @@ import logging
 from pathlib import Path
 
 from pipeline import config, io, results
-from pipeline.adjust.engine import adjust
+from pipeline.commands import config_arguments
 from pipeline.errors import ConfigError
 
 log = logging.getLogger(__name__)
@@ -21,7 +21,13 @@ def _input(cfg, key):
     return path
 
 
+def add_arguments(parser):
+    config_arguments(parser)
+
+
 def main(args):
+    from pipeline.adjust.engine import adjust
+
     cfg = config.load(args.config)
     out_dir = Path(args.out) if args.out else Path(cfg.output.dir)
     observations = io.read_observations(_input(cfg, "observations"))

@@ -12,27 +12,64 @@ import numpy as np
 
 from pipeline.camera import gon_to_rad, rotation_matrix
 from pipeline.errors import InputError
-from pipeline.io import write_json
-from pipeline.use.camera_file import CameraSet, camera_file_dict, load_cameras
-from pipeline.use.rectify import exterior_of_view, find_images, rectify_files, view_camera
-from pipeline.use.views import PanoramaView, PerspectiveView, view_rotation
 
 DEFAULT_ELEVATION = {"cylindrical": (-60.0, 60.0), "equirectangular": (-90.0, 90.0)}
 
 
+def add_arguments(parser):
+    parser.add_argument("results", metavar="RESULTS.json")
+    parser.add_argument("inputs", nargs="+", metavar="INPUT", help="images or folders")
+    parser.add_argument("--view", required=True,
+                        choices=("perspective", "cylindrical", "equirectangular"))
+    parser.add_argument("--out", metavar="DIR")
+    view = parser.add_argument_group("view (degrees, in the fisheye camera frame)")
+    view.add_argument("--direction", nargs=2, type=float, default=(0.0, 0.0),
+                      metavar=("AZIMUTH", "ELEVATION"),
+                      help="viewing direction: azimuth towards the right (+x), elevation "
+                           "towards up (+y); 0 0 is the optical axis [0 0]")
+    view.add_argument("--roll", type=float, default=0.0, metavar="DEG",
+                      help="turn the view about its axis, counter-clockwise [0]")
+    view.add_argument("--rotation-gon", nargs=3, type=float, metavar=("OMEGA", "PHI", "KAPPA"),
+                      help="instead of --direction/--roll: R (camera <- view) as omega, phi, "
+                           "kappa in gon (docs/conventions.md)")
+    view.add_argument("--fov", type=float, default=90.0, metavar="DEG",
+                      help="perspective: horizontal field of view [90]")
+    view.add_argument("--size", nargs=2, type=int, metavar=("W", "H"),
+                      help="output size in px [perspective: square, the fisheye's resolution "
+                           "on its axis; panoramas: from --px-per-deg]")
+    view.add_argument("--azimuth-range", nargs=2, type=float, default=(-90.0, 90.0),
+                      metavar=("FROM", "TO"), help="panoramas: azimuth range [-90 90]")
+    view.add_argument("--elevation-range", nargs=2, type=float, metavar=("FROM", "TO"),
+                      help="panoramas: elevation range [cylindrical -60 60, "
+                           "equirectangular -90 90]")
+    view.add_argument("--px-per-deg", type=float, metavar="PX",
+                      help="panoramas: resolution [the fisheye's on its axis]")
+    out = parser.add_argument_group("output")
+    out.add_argument("--interpolation", choices=("linear", "cubic", "lanczos"), default="linear",
+                     help="cv2.remap interpolation [linear]")
+    out.add_argument("--transparent", action="store_true",
+                     help="alpha channel, transparent where no source pixel (PNG/TIFF)")
+    out.add_argument("--jobs", type=int, default=0, metavar="N",
+                     help="images rectified in parallel [0: one per core]")
+
+
 def _rotation(args):
+    from pipeline.use.views import view_rotation
+
     if args.rotation_gon is not None:
         return rotation_matrix(gon_to_rad(args.rotation_gon))
     return view_rotation(*args.direction, args.roll)
 
 
 def axis_px_per_rad(camera):
-    """Pixels per radian on the optical axis: c / p for every model of SPEC section 2."""
+    """Pixels per radian on the optical axis: c / p for every model (docs/conventions.md)."""
     return camera.params[0] / camera.pixel_size_mm
 
 
 def build_view(args, camera):
     """The view the options describe; defaults keep the fisheye's resolution on its axis."""
+    from pipeline.use.views import PanoramaView, PerspectiveView
+
     rotation = _rotation(args)
     scale = axis_px_per_rad(camera)
     if args.view == "perspective":
@@ -71,29 +108,11 @@ def _check_size(width, height):
         raise InputError(f"output size {width} x {height} px: give --size W H between 1 and 30000")
 
 
-def sidecar_writer(view, cameras, results_path):
-    """A function writing the view description beside each output image.
-
-    For a perspective view it is also a camera file of the virtual pinhole (model
-    perspective, c = focal length), with the view's exterior orientation under "images"
-    when the calibration knows the image's.
-    """
-    def write(stem, camera, path):
-        data = {"view": view.kind, "source_image": stem, "calibration": str(results_path),
-                "width_px": view.width_px, "height_px": view.height_px,
-                "R_camera_from_view": view.rotation.tolist(), **view.describe()}
-        exterior = cameras.exterior.get(stem)
-        poses = {} if exterior is None else {stem: exterior_of_view(exterior, view.rotation)}
-        if view.kind == "perspective":
-            virtual = view_camera(view, camera.pixel_size_mm)
-            data.update(camera_file_dict(CameraSet(virtual, exterior=poses)))
-        elif poses:
-            data["images"] = camera_file_dict(CameraSet(camera, exterior=poses))["images"]
-        write_json(path, data)
-    return write
-
-
 def main(args):
+    # The stages import OpenCV: only when this command runs, not for every parser.
+    from pipeline.use.camera_file import load_cameras
+    from pipeline.use.rectify import find_images, rectify_files, sidecar_writer
+
     cameras = load_cameras(args.results)
     view = build_view(args, cameras.common)
     files = find_images(args.inputs)

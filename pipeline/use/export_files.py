@@ -1,11 +1,4 @@
-"""`fisheye export RESULTS.json --to FORMAT --out PATH`: the calibration for other software.
-
-opencv-fisheye: cv2.FileStorage YAML (SPEC section 4: image_width, image_height, K, D (4x1),
-fov_deg, fit_rms_px, fit_max_px); opencv: the same with the rational model, D (8x1) in
-cv2.projectPoints order (k1, k2, p1, p2, k3, k4, k5, k6); colmap: cameras.txt with
-OPENCV_FISHEYE cameras (FULL_OPENCV where only the rational model holds); json: our
-camera file, loaded again by `fisheye rectify`.
-"""
+"""Export files: cv2.FileStorage YAML of a fit and COLMAP cameras.txt (docs/using.md)."""
 
 from pathlib import Path
 
@@ -13,7 +6,6 @@ import cv2
 
 from pipeline.errors import InputError
 from pipeline.io import atomic_write
-from pipeline.use.camera_file import load_cameras, write_camera_file
 from pipeline.use.export import (
     OPENCV_LIMIT_DEG,
     ExportRefused,
@@ -21,8 +13,6 @@ from pipeline.use.export import (
     observed_field_deg,
     sensor_field_deg,
 )
-
-OPENCV_MODEL = {"opencv-fisheye": "opencv-fisheye", "opencv": "opencv-rational"}
 
 
 def write_opencv_yaml(path, fit, source=""):
@@ -87,51 +77,14 @@ def write_colmap(path, fits, source=""):
     atomic_write(path, body)
 
 
-def fitted_field_deg(args, cameras):
-    """--max-incidence-deg, else results' max_incidence_deg, else the field of the adjusted
-    points seen in the images, else the whole sensor's."""
-    if args.max_incidence_deg is not None:
-        if not 0.0 < args.max_incidence_deg < 180.0:
-            raise InputError(f"--max-incidence-deg {args.max_incidence_deg}: give 0 < deg < 180")
-        return args.max_incidence_deg
+def fitted_field_deg(max_incidence_deg, cameras):
+    """`max_incidence_deg` if given, else the results' max_incidence_deg, else the field of
+    the adjusted points seen in the images, else the whole sensor's."""
+    if max_incidence_deg is not None:
+        if not 0.0 < max_incidence_deg < 180.0:
+            raise InputError(f"--max-incidence-deg {max_incidence_deg}: give 0 < deg < 180")
+        return max_incidence_deg
     if cameras.max_incidence_deg is not None:
         return cameras.max_incidence_deg
     observed = observed_field_deg(cameras)
     return observed if observed is not None else sensor_field_deg(cameras.common)
-
-
-def _report(fit, path):
-    print(f"{path}: {fit.model} fit rms {fit.fit_rms_px:.4f} px, max {fit.fit_max_px:.4f} px "
-          f"over {fit.max_incidence_deg:.2f} deg incidence (fov {fit.fov_deg:.2f} deg)")
-
-
-def main(args):
-    cameras = load_cameras(args.results)
-    out = Path(args.out)
-    if args.tolerance_px <= 0:
-        raise InputError(f"--tolerance-px {args.tolerance_px}: must be positive")
-    if args.format == "json":
-        write_camera_file(out, cameras, source=str(args.results))
-        print(f"{out}: camera file ({cameras.common.model}, {len(cameras.per_image)} "
-              "per-image parameter set(s))")
-        return 0
-    field = fitted_field_deg(args, cameras)
-    if args.format == "colmap":
-        if out.is_dir():
-            out = out / "cameras.txt"
-        labels = [("common interior orientation", cameras.common)] + \
-            [(f"image {name}", cam) for name, cam in sorted(cameras.per_image.items())]
-        fits = [(label, colmap_fit(cam, field, args.tolerance_px)) for label, cam in labels]
-        write_colmap(out, fits, str(args.results))
-        for _, fit in fits:
-            _report(fit, out)
-        return 0
-    fit = export_fit(cameras.common, OPENCV_MODEL[args.format], field, args.tolerance_px)
-    write_opencv_yaml(out, fit, str(args.results))
-    _report(fit, out)
-    if cameras.per_image:
-        print(f"note: {len(cameras.per_image)} image(s) have their own interior orientation; "
-              "this file holds the common one (--to colmap or json keep them all)")
-    return 0
-
-

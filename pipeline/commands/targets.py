@@ -7,13 +7,26 @@ ids 0..--count-1. Ids that are marker ids of targets.dictionary get their ArUco 
 from pathlib import Path
 
 from pipeline import config
+from pipeline.commands import config_arguments
 from pipeline.errors import InputError
 from pipeline.io import read_reference
-from pipeline.use.sheets import write_sheets
-from pipeline.use.targets import TargetDesign, parse_ids
+
+
+def add_arguments(parser):
+    config_arguments(parser)
+    parser.add_argument("--dpi", type=float, default=300.0, help="PNG resolution [300]")
+    parser.add_argument("--page", default="A4",
+                        help="A4, A3, A2, letter (either orientation, the one that fits more) "
+                             "or WxH in mm, e.g. 500x700 [A4]")
+    parser.add_argument("--count", type=int, default=20, metavar="N",
+                        help="coded ids 0..N-1, unless input.reference or --ids is given [20]")
+    parser.add_argument("--ids", metavar="LIST",
+                        help="ids to print, e.g. 0-9,15,20-23 (overrides input.reference)")
 
 
 def choose_ids(args, cfg):
+    from pipeline.use.targets import parse_ids
+
     if args.ids:
         return parse_ids(args.ids)
     if cfg.input.reference:
@@ -24,6 +37,9 @@ def choose_ids(args, cfg):
 
 
 def main(args):
+    from pipeline.use.sheets import write_sheets
+    from pipeline.use.targets import TargetDesign
+
     cfg = config.load(args.config)
     design = TargetDesign.from_config(cfg.targets)
     if not 10.0 <= args.dpi <= 2400.0:

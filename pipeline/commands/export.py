@@ -1,0 +1,73 @@
+"""`fisheye export RESULTS.json --to FORMAT --out PATH`: the calibration for other software.
+
+opencv-fisheye: cv2.FileStorage YAML (docs/conventions.md: image_width, image_height, K, D (4x1),
+fov_deg, fit_rms_px, fit_max_px); opencv: the same with the rational model, D (8x1) in
+cv2.projectPoints order (k1, k2, p1, p2, k3, k4, k5, k6); colmap: cameras.txt with
+OPENCV_FISHEYE cameras (FULL_OPENCV where only the rational model holds); json: our
+camera file, loaded again by `fisheye rectify`.
+"""
+
+from pathlib import Path
+
+from pipeline.errors import InputError
+
+OPENCV_MODEL = {"opencv-fisheye": "opencv-fisheye", "opencv": "opencv-rational"}
+
+
+def add_arguments(parser):
+    parser.add_argument("results", metavar="RESULTS.json")
+    parser.add_argument("--to", required=True, dest="format",
+                        choices=("opencv-fisheye", "opencv", "colmap", "json"))
+    parser.add_argument("--out", required=True, metavar="PATH")
+    parser.add_argument("--max-incidence-deg", type=float, metavar="DEG",
+                        help="fit over rays up to this incidence angle [the calibrated field: "
+                             "results max_incidence_deg, else the sensor's]")
+    parser.add_argument("--tolerance-px", type=float, default=1.0, metavar="PX",
+                        help="refuse a fit whose largest error exceeds this [1.0]")
+
+
+def _report(fit, path):
+    print(f"{path}: {fit.model} fit rms {fit.fit_rms_px:.4f} px, max {fit.fit_max_px:.4f} px "
+          f"over {fit.max_incidence_deg:.2f} deg incidence (fov {fit.fov_deg:.2f} deg)")
+
+
+def main(args):
+    # The stages import scipy and OpenCV: only when this command runs, not for every parser.
+    from pipeline.use.camera_file import load_cameras, write_camera_file
+    from pipeline.use.export import export_fit
+    from pipeline.use.export_files import (
+        colmap_fit,
+        fitted_field_deg,
+        write_colmap,
+        write_opencv_yaml,
+    )
+
+    cameras = load_cameras(args.results)
+    out = Path(args.out)
+    if args.tolerance_px <= 0:
+        raise InputError(f"--tolerance-px {args.tolerance_px}: must be positive")
+    if args.format == "json":
+        write_camera_file(out, cameras, source=str(args.results))
+        print(f"{out}: camera file ({cameras.common.model}, {len(cameras.per_image)} "
+              "per-image parameter set(s))")
+        return 0
+    field = fitted_field_deg(args.max_incidence_deg, cameras)
+    if args.format == "colmap":
+        if out.is_dir():
+            out = out / "cameras.txt"
+        labels = [("common interior orientation", cameras.common)] + \
+            [(f"image {name}", cam) for name, cam in sorted(cameras.per_image.items())]
+        fits = [(label, colmap_fit(cam, field, args.tolerance_px)) for label, cam in labels]
+        write_colmap(out, fits, str(args.results))
+        for _, fit in fits:
+            _report(fit, out)
+        return 0
+    fit = export_fit(cameras.common, OPENCV_MODEL[args.format], field, args.tolerance_px)
+    write_opencv_yaml(out, fit, str(args.results))
+    _report(fit, out)
+    if cameras.per_image:
+        print(f"note: {len(cameras.per_image)} image(s) have their own interior orientation; "
+              "this file holds the common one (--to colmap or json keep them all)")
+    return 0
+
+

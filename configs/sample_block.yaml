@@ -9,7 +9,7 @@ camera:
   model: equisolid
   c_mm: 8.0                 # nominal start value; the adjustment estimates c
 targets:
-  dot_diameter_m: 0.03      # the sample block's discs (SPEC default 0.020)
+  dot_diameter_m: 0.03      # the sample block's discs (default 0.020)
 input:
   images: ../sample_images/images
   reference: ../sample_images/reference.csv

@@ -13,7 +13,7 @@ room:
   y_max_m: 2.5
   height_m: 3.0
   reflectance: 0.5
-camera:                       # the truth camera (SPEC section 2)
+camera:                       # the truth camera (docs/conventions.md)
   model: equisolid            # switch: equidistant | equisolid | orthographic | perspective | stereographic
   width_px: 3000              # sample (full size: 4500)
   height_px: 2000             # sample (full size: 3000)
@@ -35,7 +35,7 @@ camera:                       # the truth camera (SPEC section 2)
   drift_y0_mm: 0.065
 targets:
   dictionary: DICT_4X4_250
-  dot_diameter_m: 0.03        # sample (SPEC default 0.020)
+  dot_diameter_m: 0.03        # sample (default 0.020)
   marker_side: 5.0
   marker_offset: 4.5
   polarity: bright

@@ -6,7 +6,7 @@ camera:
   width_px: 4500  # sensor width [px]
   height_px: 3000  # sensor height [px]
   pixel_size_mm: 0.008  # pixel pitch [mm]
-  model: equisolid  # projection of SPEC section 2; one of: perspective, equidistant, equisolid, orthographic, stereographic
+  model: equisolid  # projection (docs/conventions.md); one of: perspective, equidistant, equisolid, orthographic, stereographic
   c_mm: 8.0  # nominal principal distance, the start value [mm]
 
 targets:

@@ -1,4 +1,4 @@
-"""YAML configs -> frozen dataclasses, strictly checked (SPEC section 5).
+"""YAML configs -> frozen dataclasses, strictly checked (README, Command line).
 
 One loader for every stage: `yaml.safe_load`, then each mapping is matched against a frozen
 dataclass. Unknown keys, wrong types and out-of-range values raise ConfigError naming the key
@@ -34,7 +34,7 @@ class CameraConfig:
     width_px: int = option(4500, "sensor width", min=1, unit="px")
     height_px: int = option(3000, "sensor height", min=1, unit="px")
     pixel_size_mm: float = option(0.008, "pixel pitch", min=1e-6, unit="mm")
-    model: str = option("equisolid", "projection of SPEC section 2", choices=MODEL_NAMES)
+    model: str = option("equisolid", "projection (docs/conventions.md)", choices=MODEL_NAMES)
     c_mm: float = option(8.0, "nominal principal distance, the start value", min=1e-3, unit="mm")
 
 

@@ -1,4 +1,4 @@
-"""Exception hierarchy; the CLI maps each class to an exit status (SPEC section 5)."""
+"""Exception hierarchy; the CLI maps each class to an exit status (README, Command line)."""
 
 
 class PipelineError(Exception):

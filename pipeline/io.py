@@ -1,4 +1,4 @@
-"""Text files of SPEC section 4: reference.csv, observations.csv, and atomic writes.
+"""Text files of docs/conventions.md, Files: reference.csv, observations.csv, and atomic writes.
 
 Readers validate as they go and raise InputError naming the file, line and column.
 """

@@ -21,7 +21,7 @@ from pipeline.camera import project_with_jacobians
 
 
 def ray_grid(max_incidence_deg, n_rings=35, n_azimuths=36):
-    """Unit rays (N, 3) in the SPEC camera frame (looking along -z), incidence 0..max."""
+    """Unit rays (N, 3) in our camera frame (looking along -z), incidence 0..max."""
     alpha = np.radians(np.linspace(0.0, max_incidence_deg, n_rings))
     beta = np.radians(np.arange(n_azimuths) * 360.0 / n_azimuths)
     a, b = (g.ravel() for g in np.meshgrid(alpha, beta, indexing="ij"))
@@ -105,7 +105,7 @@ def predicted_grid_rms(camera, estimated, covariance, max_incidence_deg):
     rotation, and the effective degrees of freedom of its square (Satterthwaite).
 
     camera: the fitted pipeline.camera.Camera; estimated: indices (k,) into PARAM_NAMES of the
-    estimated parameters; covariance: their (k, k) covariance in SPEC units. Linearised: the
+    estimated parameters; covariance: their (k, k) covariance in our units. Linearised: the
     pixel Jacobian of the grid with respect to the parameters, less its projection on the
     three rotation directions (the alignment absorbs those), propagated:
     sqrt(trace(E C E^T) / n_rays). The squared grid RMS of one fit is then a weighted sum of

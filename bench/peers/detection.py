@@ -3,7 +3,7 @@ gets from OpenCV alone, with centre errors against the renderer's exact disc cen
 
 - ours: markers, disc candidates, disc model fit, identification (pipeline.detect.detect);
 - cv2.aruco alone: ArucoDetector with default parameters; the disc centre is where the
-  marker's corner homography puts the disc (SPEC section 3 layout), as a user of the markers
+  marker's corner homography puts the disc (docs/conventions.md), as a user of the markers
   alone would estimate it;
 - cv2.SimpleBlobDetector: bright blobs sized like the discs; its keypoint is the centre.
 

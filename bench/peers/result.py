@@ -15,7 +15,7 @@ REPEATS = 5  # timings: median of this many calls while a call takes < 2 s
 class Fit:
     """One calibration of one scenario by one method.
 
-    project_rays(rays (N, 3) in the truth camera frame of SPEC section 1) -> (uv_px (N, 2),
+    project_rays(rays (N, 3) in the truth camera frame) -> (uv_px (N, 2),
     valid (N,)): the fitted lens alone, no pose. project_held() -> (uv_px, valid) for the
     scenario's held-out observations, with the fit's own poses. valid False means the
     method cannot image that ray or point (a failure, counted as such, never a NaN).
@@ -68,7 +68,7 @@ def rms_per_coordinate(residuals_px):
 
 
 def to_opencv_frame(points_cam):
-    """SPEC camera frame (x right, y up, looking along -z) -> OpenCV (x right, y down, z ahead)."""
+    """Our camera frame (x right, y up, looking along -z) -> OpenCV (x right, y down, z ahead)."""
     return np.asarray(points_cam, float) * np.array([1.0, -1.0, -1.0])
 
 

@@ -32,7 +32,7 @@ PAPER_PARAMS = PAPER_LENS
 
 @dataclass(frozen=True)
 class ScenarioSpec:
-    """A truth lens: model, parameters (SPEC units) and the field of view it images."""
+    """A truth lens: model, parameters (our units) and the field of view it images."""
 
     name: str
     model: str

@@ -61,7 +61,7 @@ def _check_observations(obs, settings):
 
 
 def _off_sensor(obs, camera_cfg):
-    """Image points beyond the sensor's pixel area (SPEC section 2: not observed)."""
+    """Image points beyond the sensor's pixel area (not observed: docs/conventions.md)."""
     u, v = obs.uv_px[:, 0], obs.uv_px[:, 1]
     return ((u < -0.5) | (u > camera_cfg.width_px - 0.5)
             | (v < -0.5) | (v > camera_cfg.height_px - 0.5))

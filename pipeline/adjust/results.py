@@ -82,7 +82,7 @@ class AdjustmentResult:
             raise KeyError(f"image {image!r} is not in the adjustment") from None
 
     def camera_params(self, image):
-        """(10,) camera parameters of `image` in SPEC units."""
+        """(10,) camera parameters of `image` in the units of docs/conventions.md."""
         return self.state.params[self._image(image)].copy()
 
     def exterior(self, image):
@@ -163,7 +163,7 @@ class AdjustmentResult:
             angle_std = self.cov.s0 * np.sqrt(np.clip(np.diag(jac[a] @ block @ jac[a].T), 0, None))
             ext = self.exterior(image)
             angles = rad_to_gon(ext[3:])
-            # omega in (-199, 201] gon: a camera looking up reads 200 (SPEC section 1, paper
+            # omega in (-199, 201] gon: a camera looking up reads 200 (docs/conventions.md, paper
             # Table 2, the synthetic truth), not -199.9996 for a slight tilt past the seam.
             angles[0] = angles[0] + 400.0 if angles[0] <= -199.0 else angles[0]
             values = list(ext[:3]) + list(angles)

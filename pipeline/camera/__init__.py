@@ -1,4 +1,4 @@
-"""Lens models of SPEC section 2: five projections plus the additional parameters A, B, C."""
+"""Lens models (docs/conventions.md): five projections plus the additional parameters A, B, C."""
 
 from pipeline.camera.additional import GROUPS, PAPER_LENS, PARAM_INDEX, PARAM_NAMES, PARAM_UNITS
 from pipeline.camera.collinearity import (

@@ -1,4 +1,4 @@
-"""Additional parameters of paper Eqs. 15-16 (SPEC section 2) and their derivatives.
+"""Additional parameters of paper Eqs. 15-16 (docs/conventions.md) and their derivatives.
 
 All functions take reduced image coordinates b = (xb, yb) in mm as (..., 2) and a parameter
 array (..., 10) in the order of PARAM_NAMES; they broadcast over the leading axes.

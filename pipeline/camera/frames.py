@@ -1,4 +1,4 @@
-"""Frames and units of SPEC section 1: pixel <-> image mm, gon <-> radians, omega-phi-kappa.
+"""Frames and units (docs/conventions.md): pixel <-> image mm, gon <-> radians, omega-phi-kappa.
 
 Radians inside the package, gon only at the edges (files, reports).
 """
@@ -6,7 +6,7 @@ Radians inside the package, gon only at the edges (files, reports).
 import numpy as np
 
 GON_PER_RAD = 200.0 / np.pi
-# Exterior orientation as files and reports name it: metres, then gon (SPEC section 4).
+# Exterior orientation as files and reports name it: metres, then gon (docs/conventions.md, Files).
 EXTERIOR_NAMES = ("X0", "Y0", "Z0", "omega", "phi", "kappa")
 
 

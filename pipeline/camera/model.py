@@ -1,6 +1,6 @@
 """Camera-frame projection: points (..., 3) -> image mm (..., 2), its Jacobians and inverse.
 
-The camera looks along -z (SPEC section 1). Parameters are (..., 10) arrays in PARAM_NAMES
+The camera looks along -z (docs/conventions.md). Parameters are (..., 10) arrays in PARAM_NAMES
 order so that one call serves many images with different interior orientations.
 """
 
@@ -110,7 +110,7 @@ def unproject(model, xy_mm, params, max_iter=50, tol_mm=1e-10):
 
 @dataclass(frozen=True)
 class Camera:
-    """A calibrated camera: model name, sensor and the ten parameters in SPEC units."""
+    """A calibrated camera: model name, sensor and the ten parameters (docs/conventions.md)."""
 
     model: str
     width_px: int

@@ -1,4 +1,4 @@
-"""The five ideal projections r(alpha) of SPEC section 2, one small class each, in one registry.
+"""The five ideal projections r(alpha) (docs/conventions.md), one small class each, in one registry.
 
 Each projection is written as r = c * h(t) * sin(alpha) with t = cos(alpha), so the reduced
 image point is xb = c * h(t) * x / |P|: smooth on the optical axis (no division by rho) and

@@ -1,4 +1,4 @@
-"""Coded targets: ArUco markers (cv2.aruco) and the disc each one belongs to (SPEC section 3).
+"""Coded targets: ArUco markers (cv2.aruco) and the disc each one belongs to (docs/conventions.md).
 
 OpenCV's default DetectorParameters drop markers under ~35 px because minMarkerPerimeterRate
 is relative to the image size; `marker_parameters` sets it from a minimum side in pixels and

@@ -2,7 +2,7 @@
 their marker id, and every rejected candidate with its reason.
 
 Order: candidates (local contrast, components, shape, surround) -> subpixel model fit
-(ellipse.py) -> quality tests -> ArUco markers, each claiming the disc at its SPEC offset
+(ellipse.py) -> quality tests -> ArUco markers, each claiming the disc at its offset
 (coded.py; a disc the candidates missed is fitted at the marker's prediction). Identification
 of uncoded discs and the geometric check of marker ids come later (pipeline.match).
 """

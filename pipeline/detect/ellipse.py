@@ -10,7 +10,7 @@ d is the first-order signed distance to the ellipse p^T A p = 1 (p = pixel - cen
 gx, gy take up uneven light over the window (it scales both levels, as illumination does).
 
 Only pixels inside a normalised radius `window` of the start ellipse enter the fit: that keeps
-the black square's outer edge (at radius 2 for a disc of SPEC section 3, less where tilted)
+the black square's outer edge (at radius 2 for a disc (docs/conventions.md), less where tilted)
 out of the model. The fit is Gauss-Newton with Levenberg damping and Huber weights (glare,
 an occluding edge or JPEG ringing lose their weight instead of pulling the centre). The centre's
 standard deviation comes from the fit's covariance, sigma0^2 (J^T W J)^-1.

@@ -1,6 +1,6 @@
-"""Images -> the linear green channel on the full pixel grid of SPEC section 1.
+"""Images -> the linear green channel on the full pixel grid of docs/conventions.md, Frames.
 
-- 8-bit PNG/TIFF/JPEG are sRGB-encoded (SPEC section 3): decoded through the sRGB curve.
+- 8-bit PNG/TIFF/JPEG are sRGB-encoded (docs/conventions.md): decoded through the sRGB curve.
 - 16-bit PNG/TIFF are linear: scaled to [0, 1].
 - Camera RAW (NEF, CR2, ARW, DNG, ...) through rawpy: the Bayer mosaic itself, black level
   removed, scaled by the white level. Only the green photosites are measurements; `valid`

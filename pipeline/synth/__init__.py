@@ -1,10 +1,10 @@
-"""Synthetic calibration room with known truth (paper section 3.1; SPEC sections 3 and 4).
+"""Synthetic calibration room with known truth (paper section 3.1; docs/conventions.md).
 
 A box room with targets on rings of incidence angle around the central upward station, ten
 stations (img_00 upward at the centre for spatial resection, img_01..img_09 convergent), a
 ray-traced analytic renderer through the truth camera, and a sensor model.
 
-Python API (everything takes or returns SPEC units and frames):
+Python API (everything takes or returns the units and frames of docs/conventions.md):
 
     synth_config(data=None, base_dir=".") -> SynthConfig
         A config from a nested mapping, e.g. a small fast one for tests:

@@ -1,11 +1,11 @@
-"""Render a SynthConfig into a synthetic block folder (SPEC section 4 "synthetic block").
+"""Render a SynthConfig into a synthetic block folder (docs/conventions.md, Files).
 
     images/img_00.png ...    the rendered images (img_00: the central upward station)
     reference.csv            id,X,Y,Z,role of every target (no sX..sZ: control is fixed)
     config.yaml              a RunConfig for `fisheye run` on this folder
     truth/observations.csv   exact image points of visible disc centres (+ incidence_deg,
                              diameter_px, minor_px)
-    truth/camera.json        truth camera and orientations (SPEC section 4)
+    truth/camera.json        truth camera and orientations (docs/conventions.md, Files)
     truth/targets.csv        per target: face, marker id, ring, normal
     truth/synth.yaml         the effective synth config (to reproduce the block)
 """

@@ -2,7 +2,7 @@
 
 Strict like every config (pipeline.config): unknown keys, wrong types and out-of-range values
 are errors naming the key. Defaults describe the paper's calibration room (section 3.1) seen
-with its equisolid 8 mm lens on a 4500 x 3000 px, 8 um sensor (SPEC section 2).
+with its equisolid 8 mm lens on a 4500 x 3000 px, 8 um sensor (docs/conventions.md, Camera models).
 """
 
 from dataclasses import dataclass, field
@@ -29,7 +29,7 @@ class RoomConfig:
 
 @dataclass(frozen=True)
 class TruthCameraConfig:
-    model: str = option("equisolid", "projection of SPEC section 2", choices=MODEL_NAMES)
+    model: str = option("equisolid", "projection (docs/conventions.md)", choices=MODEL_NAMES)
     width_px: int = option(4500, "sensor width", min=16, unit="px")
     height_px: int = option(3000, "sensor height", min=16, unit="px")
     pixel_size_mm: float = option(0.008, "pixel pitch (keep width_px * pixel_size_mm for the "
@@ -59,7 +59,7 @@ class TruthCameraConfig:
 
 @dataclass(frozen=True)
 class TargetDesignConfig:
-    """The printed targets (SPEC section 3); the SPEC keys of the run config's `targets`."""
+    """The printed targets (docs/conventions.md); the keys of the run config's `targets`."""
 
     dictionary: str = option(TargetsConfig.dictionary, "cv2.aruco predefined dictionary")
     dot_diameter_m: float = option(TargetsConfig.dot_diameter_m, "disc diameter d",

@@ -4,7 +4,7 @@ Input is linear radiance (reflectance times vignetting) per RGB channel. Exposur
 (0.9) on the axis to `render.exposure` of full scale. Noise, when on, is Poisson shot noise on
 the electrons plus Gaussian read noise (full_well_e, read_noise_e), drawn from the rng given,
 so the same seed gives the same bytes. 8-bit output is sRGB-encoded, 16-bit stays linear
-(SPEC section 3).
+(docs/conventions.md, Targets).
 """
 
 from pathlib import Path

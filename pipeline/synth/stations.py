@@ -49,7 +49,7 @@ def pointing(tilt_rad, tilt_azimuth_rad, roll_gon):
 def _station(index, position, rotation):
     # Round-trip through gon so the rendered pose is exactly the one written to camera.json.
     angles = np.asarray(rad_to_gon(angles_from_matrix(rotation)), float)
-    # Up is omega = 200 (not -200) gon, as in SPEC section 1; + 0.0 turns -0.0 into 0.0.
+    # Up is omega = 200 (not -200) gon, as in docs/conventions.md; + 0.0 turns -0.0 into 0.0.
     angles = np.where(angles <= -200.0 + 1e-9, angles + 400.0, angles) + 0.0
     return Station(f"img_{index:02d}", np.asarray(position, float), angles)
 

@@ -1,4 +1,4 @@
-"""The analytic target texture of SPEC section 3 in a target's local frame.
+"""The analytic target texture of docs/conventions.md, Targets in a target's local frame.
 
 Coordinates (u, v) are in units of the disc diameter d, origin at the disc centre, v up and
 u = v x n (n into the room), so the marker reads unmirrored from inside. Reflectances are
@@ -25,7 +25,7 @@ def aruco_dictionary(name):
 
 
 class TargetTexture:
-    """Disc on a square, optionally with an ArUco marker below it (SPEC section 3)."""
+    """Disc on a square, optionally with an ArUco marker below it (docs/conventions.md, Targets)."""
 
     def __init__(self, targets_cfg, wall_reflectance):
         self.dictionary = aruco_dictionary(targets_cfg.dictionary)

@@ -68,7 +68,7 @@ def truth_observations(scene):
 
 
 def camera_truth(scene):
-    """The truth/camera.json mapping (SPEC section 4) plus the renderer's optics."""
+    """The truth/camera.json mapping (docs/conventions.md, Files) plus the renderer's optics."""
     cfg = scene.config
     drift = cfg.camera.drift
     images = {}

@@ -7,7 +7,7 @@ the calibrated field; the reported fit_rms_px and fit_max_px are the pixel diffe
 the OpenCV model and ours there. Where the field reaches 90 deg, or the fit misses by more
 than a tolerance, the export is refused with the angle up to which the model does hold.
 
-Frames: OpenCV's camera looks along +z with y down, ours along -z with y up (SPEC section 1),
+Frames: OpenCV's camera looks along +z with y down, ours along -z with y up (docs/conventions.md),
 so (x, y, z)_opencv = (x, -y, -z). Pixels: OpenCV's origin is the centre of the top-left pixel,
 as ours; COLMAP's is that pixel's top-left corner (+0.5 px).
 """

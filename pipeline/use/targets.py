@@ -1,11 +1,11 @@
-"""Printable sheets of the configured target design (SPEC section 3), physically to scale.
+"""Printable sheets of the configured target design (docs/conventions.md), physically to scale.
 
 A target is drawn in its local frame (origin at the disc centre, v up, lengths in units of
 d): a white disc of diameter d on a black square of side 2 d (polarity bright) or a black disc
 on the white paper (dark), and for a coded id an ArUco marker of side marker_side * d centred
 marker_offset * d below the disc. Each target sits in a cell with d/2 of paper around it and
 its id below; cells fill pages in rows. Page coordinates are mm from the top-left corner of the
-page, x right, y down; PNG pixel (u, v) = (x, y) * dpi / 25.4 - 0.5 (SPEC pixel origin).
+page, x right, y down; PNG pixel (u, v) = (x, y) * dpi / 25.4 - 0.5 (our pixel origin).
 """
 
 import re

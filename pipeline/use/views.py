@@ -1,13 +1,14 @@
 """Virtual output cameras for rectification: a pinhole view and two panoramas.
 
-Every view is defined in its own frame with the conventions of the camera frame (SPEC section
-1: x right, y up, looking along -z) and a rotation R that takes view rays into the fisheye
-camera frame: ray_camera = R @ ray_view. `view_rotation` builds R from a viewing direction:
-azimuth turns the view towards +x (right), elevation towards +y (up), roll turns it about its
-own axis (positive: counter-clockwise as the viewer sees it). A fisheye looking at the zenith
-(omega = 200 gon) gets a horizon panorama around its axis with elevation -90 deg.
+Every view is defined in its own frame with the conventions of the camera frame
+(docs/conventions.md: x right, y up, looking along -z) and a rotation R that takes view rays
+into the fisheye camera frame: ray_camera = R @ ray_view. `view_rotation` builds R from a
+viewing direction: azimuth turns the view towards +x (right), elevation towards +y (up), roll
+turns it about its own axis (positive: counter-clockwise as the viewer sees it). A fisheye
+looking at the zenith (omega = 200 gon) gets a horizon panorama around its axis with
+elevation -90 deg.
 
-Pixels follow SPEC section 1 (origin at the centre of the top-left pixel). Each view maps its
+Pixels follow docs/conventions.md (origin at the centre of the top-left pixel). Each view maps its
 pixels to unit rays (`rays`) and rays back to pixels (`project`), so a test can check that a
 rectified image shows each point where the view says it should.
 """

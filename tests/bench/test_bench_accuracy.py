@@ -59,7 +59,7 @@ def test_a_pure_rotation_is_aligned_away(truth):
 
 def test_rays_beyond_90_degrees_fail_for_cv2_fisheye():
     # Kannala-Brandt with D = 0 is the plain equidistant lens: exact below 90 degrees, so
-    # this also checks the SPEC -> OpenCV frame conversion.
+    # this also checks our -> OpenCV frame conversion.
     c_mm = 7.2
     truth = Camera("equidistant", *SENSOR, parameter_vector(c=c_mm))
     f = c_mm / SENSOR[2]

@@ -1,4 +1,4 @@
-"""Rotations, angle units and the pixel <-> image mm conversion of SPEC section 1."""
+"""Rotations, angle units and the pixel <-> image mm conversion of docs/conventions.md, Frames."""
 
 import numpy as np
 import pytest

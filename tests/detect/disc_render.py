@@ -1,4 +1,4 @@
-"""Analytic renders of SPEC section 3 targets under a known homography, for detector tests.
+"""Analytic renders of targets (docs/conventions.md) under a known homography, for detector tests.
 
 The target's local frame is in units of d (disc radius 0.5, black square half-side 1, marker
 centre at (0, -4.5), side 5); a 3x3 homography H maps local (u, v up, 1) to pixels (u, v down).

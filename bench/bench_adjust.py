@@ -17,8 +17,8 @@ import numpy as np
 
 from pipeline import io
 from pipeline.adjust import adjust
-from pipeline.adjust.simulate import hall_block, room_block
 from pipeline.config import AdjustmentConfig
+from tests.blocks import hall_block, room_block
 
 CONFIG = """camera: {model: equisolid, c_mm: 8.0}
 input: {observations: observations.csv, reference: reference.csv}

@@ -7,10 +7,10 @@ import pytest
 
 from pipeline import results
 from pipeline.adjust import adjust
-from pipeline.adjust.simulate import room_block
 from pipeline.config import AdjustmentConfig
 from pipeline.errors import InputError
 from pipeline.report.residuals import compute_residuals
+from tests.blocks import room_block
 
 FAST = AdjustmentConfig(max_iterations=30)
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.camera import PARAM_INDEX, Camera, angles_from_matrix, rotation_matrix
+from pipeline.orient.damped import damped_step
 from pipeline.orient.geometry import linearise, rotation_from_vector
 
 FREE_MANY = ("c", "x0", "y0", "A1", "A2", "A3")
@@ -67,23 +68,20 @@ def refine(predictor, uv_px, xyz, free=None, iterations=15, huber_px=None):
         normal = np.einsum("nki,nkj->ij", jw, j)
         grad = np.einsum("nki,nk->i", jw, res)
         cost = float((w[:, None] * res**2).sum())
-        while True:
-            try:
-                step = np.linalg.solve(normal + lam * np.eye(len(normal)), grad) * scale
-            except np.linalg.LinAlgError:
-                step = np.zeros(len(normal))
-            r_new = rot @ rotation_from_vector(step[3:6])
-            c_new = centre + step[:3]
+
+        def trial(raw, w=w, rot=rot, centre=centre, params=params):
+            step = raw * scale
+            r_new, c_new = rot @ rotation_from_vector(step[3:6]), centre + step[:3]
             p_new = params.copy()
             p_new[cols] += step[6:]
             res_new, valid_new, jac_new = evaluate(r_new, c_new, p_new)
             cost_new = float((w[:, None] * np.where(valid_new[:, None], res_new, 1e3) ** 2).sum())
-            if cost_new <= cost or lam > 1e8:
-                break
-            lam *= 10.0
+            return cost_new, (step, r_new, c_new, p_new, res_new, valid_new, jac_new)
+
+        _, cost_new, kept, lam = damped_step(normal, grad, np.eye(len(normal)), lam, cost, trial)
         if cost_new > cost:
             break
-        rot, centre, params, res, valid, jac = r_new, c_new, p_new, res_new, valid_new, jac_new
+        step, rot, centre, params, res, valid, jac = kept
         lam = max(lam / 10.0, 1e-9)
         if np.abs(step[:6]).max() < 1e-9:
             break

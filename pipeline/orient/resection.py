@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.camera import angles_from_matrix, project, rotation_matrix
+from pipeline.orient.damped import damped_step
 from pipeline.orient.geometry import linearise, rotation_from_vector
 
 BATCH = 64
@@ -198,6 +199,11 @@ def refine_exterior(uv_px, points_obj_m, camera, exterior, max_iterations=50, to
         res = np.where(valid[:, None], uv - uv_hat, 0.0)
         return res, valid, jac, (res**2).sum() + penalty * (~valid).sum()
 
+    def trial(step):
+        r_new, c_new = rot @ rotation_from_vector(step[3:]), centre + step[:3]
+        res_new, valid_new, jac_new, cost_new = evaluate(r_new, c_new)
+        return cost_new, (r_new, c_new, res_new, valid_new, jac_new)
+
     res, valid, jac, cost = evaluate(rot, centre)
     damping = 1e-3
     for _ in range(max_iterations):
@@ -206,21 +212,13 @@ def refine_exterior(uv_px, points_obj_m, camera, exterior, max_iterations=50, to
         j = jac[valid].reshape(-1, 6)
         normal, grad = j.T @ j, j.T @ res[valid].reshape(-1)
         diag = np.maximum(np.diag(normal), 1e-12 * np.diag(normal).max())
-        while True:
-            try:
-                step = np.linalg.solve(normal + damping * np.diag(diag), grad)
-            except np.linalg.LinAlgError:
-                step = np.zeros(6)
-            r_new = rot @ rotation_from_vector(step[3:])
-            c_new = centre + step[:3]
-            res_new, valid_new, jac_new, cost_new = evaluate(r_new, c_new)
-            if cost_new <= cost or damping > 1e8:
-                break
-            damping *= 10.0
+        step, cost_new, kept, damping = damped_step(normal, grad, np.diag(diag), damping, cost,
+                                                    trial)
         if cost_new > cost:
             break
         decrease = cost - cost_new
-        rot, centre, res, valid, jac, cost = r_new, c_new, res_new, valid_new, jac_new, cost_new
+        rot, centre, res, valid, jac = kept
+        cost = cost_new
         damping = max(damping * 0.1, 1e-9)
         if decrease <= tol * max(cost, 1e-300) or np.sqrt(step @ (diag * step)) < 1e-10:
             break

@@ -1,9 +1,9 @@
-"""Shared synthetic blocks (pipeline.adjust.simulate): built once per test session."""
+"""Shared synthetic blocks (tests.blocks): built once per test session."""
 
 import numpy as np
 import pytest
 
-from pipeline.adjust.simulate import room_block
+from tests.blocks import room_block
 
 
 @pytest.fixture(scope="session")

@@ -5,8 +5,8 @@ import dataclasses
 import numpy as np
 
 from pipeline.adjust import adjust
-from pipeline.adjust.simulate import room_block
 from pipeline.config import AdjustmentConfig
+from tests.blocks import room_block
 
 
 def test_points_off_the_sensor_are_left_out_with_a_warning():

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from pipeline.adjust import adjust
-from pipeline.adjust.simulate import TRUTH_PARAMS, make_block, room_block, room_exteriors
 from pipeline.camera import PARAM_NAMES, get_projection, rotation_matrix
 from pipeline.config import AdjustmentConfig
 from pipeline.errors import ConvergenceError
 from pipeline.io import Reference
+from tests.blocks import TRUTH_PARAMS, make_block, room_block, room_exteriors
 
 FAST = AdjustmentConfig(outlier_rejection=False)
 

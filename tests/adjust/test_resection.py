@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from pipeline.adjust import adjust
-from pipeline.adjust.simulate import TRUTH_PARAMS, make_block, room_block, room_exteriors
 from pipeline.camera import PARAM_INDEX, PARAM_NAMES, parameter_vector
 from pipeline.config import AdjustmentConfig, CameraConfig
 from pipeline.errors import InputError
 from pipeline.io import Observations, Reference
+from tests.blocks import TRUTH_PARAMS, make_block, room_block, room_exteriors
 
 LADDER = {"io": ("c", "x0", "y0"), "+A": ("c", "x0", "y0", "A1", "A2", "A3"),
           "+B": ("c", "x0", "y0", "A1", "A2", "A3", "B1", "B2"),

@@ -3,9 +3,9 @@
 import numpy as np
 
 from pipeline.adjust import adjust
-from pipeline.adjust.simulate import TRUTH_PARAMS, room_block
 from pipeline.config import AdjustmentConfig
 from pipeline.io import Observations
+from tests.blocks import TRUTH_PARAMS, room_block
 
 
 def with_gross_errors(block, rng, count, low, high):

@@ -9,10 +9,10 @@ import pytest
 from pipeline.adjust.datum import null_space
 from pipeline.adjust.normal import Normals, linearise
 from pipeline.adjust.prepare import prepare
-from pipeline.adjust.simulate import room_block
 from pipeline.adjust.solver import levenberg_marquardt
 from pipeline.adjust.statistics import covariance
 from pipeline.config import AdjustmentConfig
+from tests.blocks import room_block
 
 
 def dense_jacobian(layout, lin):

@@ -1,7 +1,6 @@
 """`fisheye detect` on a small synthetic block (pipeline.synth) against its truth: ids, centres,
 guided measurement, a bad image in the batch, parallel processes."""
 
-import argparse
 import csv
 import shutil
 
@@ -10,7 +9,7 @@ import pytest
 import yaml
 
 from pipeline import io
-from pipeline.commands import detect as command
+from pipeline.cli import main as cli_main
 from pipeline.synth.block import render_image, write_truth
 from pipeline.synth.config import synth_config
 from pipeline.synth.scene import build_scene
@@ -46,7 +45,7 @@ def run(config_path, out, **overrides):
     cfg_path = out / "run.yaml"
     out.mkdir(parents=True, exist_ok=True)
     cfg_path.write_text(yaml.safe_dump(data))
-    return command.main(argparse.Namespace(config=str(cfg_path), out=str(out / "det")))
+    return cli_main(["detect", str(cfg_path), "--out", str(out / "det")])
 
 
 def compare(obs, truth):

@@ -6,23 +6,18 @@ truth inside the estimates' confidence, the cache, and batch behaviour with a ba
 
 import csv
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import yaml
+
+from tests.cli.runner import fisheye
 
 ROOT = Path(__file__).parents[2]
 SAMPLE = ROOT / "sample_images"
 SPEC_KEYS = {"model", "mode", "interior_mode", "converged", "iterations", "sigma0_px",
              "n_observations", "n_unknowns", "redundancy", "interior", "images", "points",
              "object_precision_rms_mm", "correlations", "outliers", "check_points"}
-
-
-def fisheye(*args):
-    return subprocess.run([sys.executable, "-m", "pipeline", *args], capture_output=True,
-                          text=True, cwd=ROOT)
 
 
 def write_config(folder, **changes):

@@ -1,12 +1,11 @@
 """Strict config loading: nearest-key messages, types, ranges, paths relative to the file."""
 
-import subprocess
-import sys
 
 import pytest
 
 from pipeline import config
 from pipeline.errors import ConfigError
+from tests.cli.runner import fisheye
 
 
 def write(tmp_path, text):
@@ -68,8 +67,7 @@ def test_missing_file_is_a_config_error(tmp_path):
 
 def test_cli_exits_2_with_a_one_line_message(tmp_path):
     path = write(tmp_path, "camera:\n  modle: equisolid\n")
-    proc = subprocess.run([sys.executable, "-m", "pipeline", "adjust", str(path)],
-                          capture_output=True, text=True)
+    proc = fisheye("adjust", path, cwd=None)
     assert proc.returncode == 2
     assert "did you mean 'model'" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
@@ -80,7 +78,7 @@ def test_template_lists_every_key_and_is_current():
 
     from pipeline.config_template import template
 
-    path = Path(__file__).parents[1] / "configs" / "template.yaml"
+    path = Path(__file__).parents[2] / "configs" / "template.yaml"
     assert path.read_text(encoding="utf-8") == template(), (
         "configs/template.yaml is stale: run `python -m pipeline.config_template > "
         "configs/template.yaml`")

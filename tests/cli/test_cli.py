@@ -1,13 +1,7 @@
 """The command line: help, registered subcommands, exit codes."""
 
-import subprocess
-import sys
-
 from pipeline.cli import COMMANDS, build_parser
-
-
-def run(*args):
-    return subprocess.run([sys.executable, "-m", "pipeline", *args], capture_output=True, text=True)
+from tests.cli.runner import fisheye as run
 
 
 def test_help_lists_every_spec_subcommand():

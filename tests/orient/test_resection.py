@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from pipeline.adjust.simulate import TRUTH_PARAMS, room_block
 from pipeline.camera import Camera, rotation_matrix
 from pipeline.orient.resection import forward_intersection, p3p, refine_exterior, robust_resection
+from tests.blocks import TRUTH_PARAMS, room_block
 
 
 def camera(params=TRUTH_PARAMS):

@@ -5,8 +5,8 @@ import json
 import numpy as np
 
 from pipeline import io
-from pipeline.adjust.simulate import room_block
 from pipeline.cli import main
+from tests.blocks import room_block
 
 
 def write_inputs(tmp_path, block, extra=""):

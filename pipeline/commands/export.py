@@ -31,16 +31,24 @@ def _report(fit, path):
           f"over {fit.max_incidence_deg:.2f} deg incidence (fov {fit.fov_deg:.2f} deg)")
 
 
+def _colmap(args, cameras, field, out):
+    """cameras.txt: the common camera, then each image's own interior orientation."""
+    from pipeline.use.export_files import colmap_fit, write_colmap
+
+    labels = [("common interior orientation", cameras.common)] + \
+        [(f"image {name}", cam) for name, cam in sorted(cameras.per_image.items())]
+    fits = [(label, colmap_fit(cam, field, args.tolerance_px)) for label, cam in labels]
+    write_colmap(out, fits, str(args.results))
+    for _, fit in fits:
+        _report(fit, out)
+    return 0
+
+
 def main(args):
     # The stages import scipy and OpenCV: only when this command runs, not for every parser.
     from pipeline.use.camera_file import load_cameras, write_camera_file
     from pipeline.use.export import export_fit
-    from pipeline.use.export_files import (
-        colmap_fit,
-        fitted_field_deg,
-        write_colmap,
-        write_opencv_yaml,
-    )
+    from pipeline.use.export_files import fitted_field_deg, write_opencv_yaml
 
     cameras = load_cameras(args.results)
     out = Path(args.out)
@@ -53,15 +61,7 @@ def main(args):
         return 0
     field = fitted_field_deg(args.max_incidence_deg, cameras)
     if args.format == "colmap":
-        if out.is_dir():
-            out = out / "cameras.txt"
-        labels = [("common interior orientation", cameras.common)] + \
-            [(f"image {name}", cam) for name, cam in sorted(cameras.per_image.items())]
-        fits = [(label, colmap_fit(cam, field, args.tolerance_px)) for label, cam in labels]
-        write_colmap(out, fits, str(args.results))
-        for _, fit in fits:
-            _report(fit, out)
-        return 0
+        return _colmap(args, cameras, field, out / "cameras.txt" if out.is_dir() else out)
     fit = export_fit(cameras.common, OPENCV_MODEL[args.format], field, args.tolerance_px)
     write_opencv_yaml(out, fit, str(args.results))
     _report(fit, out)

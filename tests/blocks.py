@@ -78,15 +78,16 @@ def _observe(rng, points, exteriors, params, camera, noise_px, min_rays, max_inc
 
 
 def make_block(rng, points, exteriors, params, camera, noise_px=0.0, min_rays=2,
-               roles=None, sigma_m=None, max_incidence_deg=95.0):
+               roles=None, sigma_m=None, max_incidence_deg=95.0, names=None, ids=None):
     """A Block from truth arrays: observations of every point imaged on the sensor within
-    max_incidence_deg of the axis (the paper's Nikkor 8 mm sees 180 degrees plus a little)."""
+    max_incidence_deg of the axis (the paper's Nikkor 8 mm sees 180 degrees plus a little).
+    Images are img00, img01 ... and points P0, P1 ... unless `names` and `ids` say otherwise."""
     n_img = len(exteriors)
     params = np.broadcast_to(params, (n_img, 10)).copy()
     img, pt, uv = _observe(rng, points, exteriors, params, camera, noise_px, min_rays,
                            max_incidence_deg)
-    names = tuple(f"img{i:02d}" for i in range(n_img))
-    ids = tuple(f"P{i}" for i in range(len(points)))
+    names = tuple(names or (f"img{i:02d}" for i in range(n_img)))
+    ids = tuple(ids or (f"P{i}" for i in range(len(points))))
     obs = Observations(tuple(names[i] for i in img), tuple(ids[i] for i in pt), uv,
                        np.full((len(img), 2), np.nan), {})
     sigma = np.full((len(points), 3), np.nan) if sigma_m is None else sigma_m

@@ -29,7 +29,12 @@ from bench.peers.accuracy import grid_error, truth_lens
 from bench.peers.tables import markdown, num
 from pipeline import io
 from pipeline.adjust import adjust
-from pipeline.adjust.simulate import (
+from pipeline.adjust.unsurveyed import adjust_unsurveyed
+from pipeline.camera import PARAM_NAMES, Camera, parameter_vector
+from pipeline.config import AdjustmentConfig, CameraConfig
+from pipeline.orient.geometry import similarity_transform
+from pipeline.workflow.run import run_config
+from tests.blocks import (
     TRUTH_PARAMS,
     box_points,
     crowded_points,
@@ -37,11 +42,6 @@ from pipeline.adjust.simulate import (
     room_block,
     room_exteriors,
 )
-from pipeline.adjust.unsurveyed import adjust_unsurveyed
-from pipeline.camera import PARAM_NAMES, Camera, parameter_vector
-from pipeline.config import AdjustmentConfig, CameraConfig
-from pipeline.orient.geometry import similarity_transform
-from pipeline.workflow.run import run_config
 
 ROOT = Path(__file__).parents[1]
 BLOCKS = {"sample block, 3000 x 2000 px": ROOT / "sample_images",
@@ -177,7 +177,7 @@ def _seeds():
             block = room_block(np.random.default_rng(1000 + seed), noise_px=0.1)
             camera = dataclasses.replace(block.camera, c_mm=float(block.params[0, 0]) * factor)
             try:
-                free = adjust_unsurveyed(block.observations, camera, settings).results
+                free = adjust_unsurveyed(block.observations, camera, settings).results.to_json()
             except Exception:  # noqa: BLE001 - a failure is a counted outcome here
                 continue
             ref = adjust(block.observations, block.reference, camera, settings).to_json()
@@ -199,7 +199,8 @@ def _crowded():
     rows = []
     for seed in range(3):
         rng = np.random.default_rng(50 + seed)
-        points = np.vstack([box_points(rng, 140, ROOM), crowded_points(rng, 250, ROOM, 80, (0.01, 0.02))])
+        points = np.vstack([box_points(rng, 140, ROOM),
+                            crowded_points(rng, 250, ROOM, 80, (0.01, 0.02))])
         camera = CameraConfig(4500, 3000, 0.008, "equisolid", 1.2 * TRUTH_PARAMS[0])
         block = make_block(rng, points, room_exteriors(ROOM), TRUTH_PARAMS, camera, 0.1)
         obs = block.observations
@@ -222,7 +223,7 @@ def _crowded():
         seen3 = {p for p, c in views.items() if c >= 3}
         hit = len(set(found) & seen3)
         rows.append((seed, 330, len(seen3), f"{hit} ({100 * hit / len(seen3):.1f} %)", wrong,
-                     out.results["uncoded"]["ambiguous_rejected"]))
+                     out.results.survey["uncoded"]["ambiguous_rejected"]))
     return rows
 
 

@@ -13,7 +13,11 @@ import math
 import numpy as np
 
 from pipeline.adjust.problem import PER_IMAGE_IO, State, build_layout
-from pipeline.camera import Camera, incidence_angle, parameter_vector, rotation_matrix
+from pipeline.camera import (
+    incidence_angle,
+    nominal_camera,
+    rotation_matrix,
+)
 from pipeline.errors import InputError
 from pipeline.orient.resection import forward_intersection, robust_resection
 
@@ -57,7 +61,7 @@ def _check_observations(obs, settings):
 
 
 def _off_sensor(obs, camera_cfg):
-    """Image points beyond the sensor's pixel area (SPEC section 2: not observed)."""
+    """Image points beyond the sensor's pixel area (not observed: docs/conventions.md)."""
     u, v = obs.uv_px[:, 0], obs.uv_px[:, 1]
     return ((u < -0.5) | (u > camera_cfg.width_px - 0.5)
             | (v < -0.5) | (v > camera_cfg.height_px - 0.5))
@@ -85,12 +89,6 @@ def _images(obs, settings):
         raise InputError(f"mode bundle needs at least 2 images, found {_names(names)}; "
                          "use mode resection for one image")
     return names
-
-
-def nominal_camera(camera_cfg):
-    """c from the config, principal point at the sensor centre, no distortion."""
-    return Camera(camera_cfg.model, camera_cfg.width_px, camera_cfg.height_px,
-                  camera_cfg.pixel_size_mm, parameter_vector(c=camera_cfg.c_mm))
 
 
 def _start_exteriors(obs, ref_index, reference, names, camera, initial, rng, warnings, mode):

@@ -21,13 +21,14 @@ from pipeline.errors import InputError
 from pipeline.io import Observations, Reference
 from pipeline.match.multiview import Oriented, match_multiview
 from pipeline.orient.bootstrap import bootstrap
+from pipeline.results import Results
 
 RMS_FLOOR_PX = 0.3  # the matching gate never narrower than match_gate x this
 
 
 @dataclass(frozen=True)
 class Unsurveyed:
-    results: dict          # results.json, with "scale", "bootstrap" and "uncoded"
+    results: Results       # with survey: "scale", "bootstrap", "uncoded" (docs/unsurveyed.md)
     points: Reference      # points.csv
     result: object         # the AdjustmentResult (in the bootstrap's unit)
     bootstrap: object      # the pipeline.orient.bootstrap.Bootstrap
@@ -44,7 +45,8 @@ def _check_settings(settings):
 
 
 def points_table(results):
-    """The adjusted points of results.json as a Reference (role tie, sX..sZ their std)."""
+    """The adjusted points of a results.json dict as a Reference (role tie, sX..sZ their
+    std)."""
     ids = tuple(results["points"])
     entries = [results["points"][p] for p in ids]
     xyz = np.array([[e[ax]["value"] for ax in "XYZ"] for e in entries]).reshape(-1, 3)
@@ -125,13 +127,17 @@ def adjust_unsurveyed(observations, camera_cfg, settings, distances=None, rng=No
         if found is not None:
             observations, start = found
             result = adjust(observations, start, camera, settings, initial=result)
-    results = result.to_json()
+    typed = result.results()
+    data = typed.to_json()
     # Check points against start values of our own making would compare nothing.
-    results.pop("check_points", None)
-    results["bootstrap"] = {"pair": list(boot.pair), "c_mm": boot.c_mm,
-                            "images_left_out": list(boot.left_out),
-                            "rays_rejected": len(boot.rejected)}
+    data.pop("check_points", None)
+    data["bootstrap"] = {"pair": list(boot.pair), "c_mm": boot.c_mm,
+                         "images_left_out": list(boot.left_out),
+                         "rays_rejected": len(boot.rejected)}
     if uncoded is not None:
-        results["uncoded"] = uncoded
-    results = apply_scale(results, distances)
-    return Unsurveyed(results, points_table(results), result, boot, observations)
+        data["uncoded"] = uncoded
+    data = apply_scale(data, distances)
+    # Back to the typed Results; the residuals (pixels) do not change under the scale.
+    results = dataclasses.replace(Results.from_json(data, "unsurveyed results"),
+                                  residual_table=typed.residual_table)
+    return Unsurveyed(results, points_table(data), result, boot, observations)

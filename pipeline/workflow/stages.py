@@ -49,7 +49,7 @@ def read_distances(cfg, reference):
 
 
 def adjust_unsurveyed(observations, cfg, out_dir, unidentified=None):
-    """The unsurveyed adjustment (results.json dict in .results); writes points.csv into
+    """The unsurveyed adjustment (its Results in .results); writes points.csv into
     out_dir and, when uncoded discs were matched, their observations into observations.csv."""
     from pipeline.adjust.unsurveyed import adjust_unsurveyed as solve
 
@@ -60,12 +60,14 @@ def adjust_unsurveyed(observations, cfg, out_dir, unidentified=None):
     io.write_reference(Path(out_dir) / "points.csv", outcome.points)
     log.info("no reference: bootstrapped from %s and %s, c %.3f mm; scale %s; points.csv "
              "with %d points", *outcome.bootstrap.pair, outcome.bootstrap.c_mm,
-             outcome.results["scale"], len(outcome.points.ids))
+             outcome.results.survey["scale"], len(outcome.points.ids))
     return outcome
 
 
-def measure(cfg, out_dir, force=False):
-    """Observations of the run: from input.observations, else by detection (cached)."""
+def measure(cfg, out_dir, force=False, reference=None):
+    """Observations of the run: from input.observations, else by detection (cached).
+    `reference`: input.reference already read by the caller (detection identifies with it;
+    without one, coded targets by their marker and the other discs kept as unidentified)."""
     out_dir = Path(out_dir)
     target = out_dir / "observations.csv"
     if cfg.input.observations and not cfg.input.images:
@@ -75,9 +77,9 @@ def measure(cfg, out_dir, force=False):
         return Measured(observations, target)
     if not cfg.input.images:
         raise InputError("config input: set images (a folder or glob) or observations (a csv)")
-    from pipeline.workflow import detect_command
+    from pipeline.workflow import measure as measurement
 
-    images = detect_command.list_images(cfg.input.images)
+    images = measurement.list_images(cfg.input.images)
     files = [*images, *(p for p in (cfg.input.reference, cfg.input.approximate) if p)]
     settings = {"camera": config.to_dict(cfg.camera), "targets": config.to_dict(cfg.targets)}
     cache = StageCache(out_dir / ".cache")
@@ -86,18 +88,19 @@ def measure(cfg, out_dir, force=False):
     cached = folder is not None
     if not cached:
         folder = cache.begin("detect", key)
-        detect_command.detect_to_folder(cfg, folder)
+        measured = measurement.detect_to_folder(cfg, folder, reference=reference)
         cache.commit(folder)
+        observations, summary = measured.observations, measured.summary()
     else:
         log.info("detection: cached in %s", folder)
+        observations, summary = io.read_observations(folder / "observations.csv"), \
+            _image_summary(folder)
     shutil.copyfile(folder / "observations.csv", target)
     overlays = tuple(sorted((folder / "overlays").glob("*")))
-    observations = io.read_observations(target)
-    summary = _image_summary(folder)
     unidentified = None
-    if (folder / detect_command.UNIDENTIFIED).exists():
-        shutil.copyfile(folder / detect_command.UNIDENTIFIED, out_dir / detect_command.UNIDENTIFIED)
-        unidentified = io.read_observations(out_dir / detect_command.UNIDENTIFIED)
+    if (folder / measurement.UNIDENTIFIED).exists():
+        shutil.copyfile(folder / measurement.UNIDENTIFIED, out_dir / measurement.UNIDENTIFIED)
+        unidentified = io.read_observations(out_dir / measurement.UNIDENTIFIED)
     if not len(observations):
         reasons = "; ".join(f"{r.get('image')}: {r.get('message') or r.get('status')}"
                             for r in summary[:3])

@@ -8,7 +8,13 @@ import pytest
 
 from pipeline import io
 from pipeline.adjust import adjust
-from pipeline.adjust.simulate import (
+from pipeline.adjust.unsurveyed import adjust_unsurveyed
+from pipeline.camera import PARAM_NAMES
+from pipeline.config import AdjustmentConfig, CameraConfig
+from pipeline.errors import InputError
+from pipeline.orient.bootstrap import bootstrap
+from pipeline.orient.geometry import similarity_transform
+from tests.blocks import (
     TRUTH_PARAMS,
     box_points,
     crowded_points,
@@ -16,12 +22,6 @@ from pipeline.adjust.simulate import (
     room_block,
     room_exteriors,
 )
-from pipeline.adjust.unsurveyed import adjust_unsurveyed
-from pipeline.camera import PARAM_NAMES
-from pipeline.config import AdjustmentConfig, CameraConfig
-from pipeline.errors import InputError
-from pipeline.orient.bootstrap import bootstrap
-from pipeline.orient.geometry import similarity_transform
 
 SETTINGS = AdjustmentConfig()
 
@@ -63,7 +63,7 @@ def surveyed(block):
 
 @pytest.mark.parametrize("factor", [1.2, 0.8])
 def test_camera_within_3_std_of_truth_and_as_with_the_survey(block, surveyed, factor):
-    out = adjust_unsurveyed(block.observations, off(block, factor), SETTINGS).results
+    out = adjust_unsurveyed(block.observations, off(block, factor), SETTINGS).results.to_json()
     assert out["converged"] and out["scale"] == "arbitrary"
     assert "check_points" not in out
     for k, (name, entry) in enumerate(common(out).items()):
@@ -88,7 +88,7 @@ def test_bootstrap_recovers_the_block_shape_from_a_wrong_c(block):
 def test_one_distance_scales_points_and_std(block, surveyed, tmp_path):
     tape = distances(block, [("P3", "P7")], tmp_path)
     out = adjust_unsurveyed(block.observations, off(block, 1.2), SETTINGS, tape)
-    res = out.results
+    res = out.results.to_json()
     assert res["scale"] == "distances" and res["distances"][0]["residual_mm"] == \
         pytest.approx(0.0, abs=1e-6)
     truth = truth_of(block, out.points.ids)
@@ -113,7 +113,7 @@ def test_points_csv_serves_as_reference_of_a_later_run(block, tmp_path):
     assert set(reference.roles) == {"tie"} and np.isfinite(reference.sigma_m).all()
     again = adjust(block.observations, reference, off(block, 1.2), SETTINGS).to_json()
     for name, entry in common(again).items():
-        assert entry["value"] == pytest.approx(common(first.results)[name]["value"],
+        assert entry["value"] == pytest.approx(common(first.results.to_json())[name]["value"],
                                                abs=1e-3 * entry["std"]), name
     # Same frame and scale: the later run's points are the first run's.
     later = np.array([[again["points"][p][a]["value"] for a in "XYZ"] for p in reference.ids])
@@ -130,7 +130,7 @@ def test_wrong_coded_ids_are_found(block):
         ids[i] = next(p for p in block.reference.ids if (obs.images[i], p) not in taken)
         taken.add((obs.images[i], ids[i]))
     bad = io.Observations(obs.images, tuple(ids), obs.uv_px, obs.sigma_px, {})
-    out = adjust_unsurveyed(bad, off(block, 1.2), SETTINGS).results
+    out = adjust_unsurveyed(bad, off(block, 1.2), SETTINGS).results.to_json()
     removed = {(o["image"], o["id"]) for o in out["outliers"]}
     assert {(obs.images[i], ids[i]) for i in wrong} <= removed
     for k, (name, entry) in enumerate(common(out).items()):
@@ -163,7 +163,7 @@ def test_bad_input_has_a_one_line_reason(block, tmp_path):
 def test_bootstrap_succeeds_for_20_seeds(factor):
     for seed in range(20):
         blk = room_block(np.random.default_rng(100 + seed), noise_px=0.1)
-        out = adjust_unsurveyed(blk.observations, off(blk, factor), SETTINGS).results
+        out = adjust_unsurveyed(blk.observations, off(blk, factor), SETTINGS).results.to_json()
         for k, (name, entry) in enumerate(common(out).items()):
             assert abs(entry["value"] - blk.params[0, k]) < 4 * entry["std"], (seed, name)
 
@@ -194,7 +194,7 @@ def test_uncoded_targets_matched_after_the_coded_bootstrap():
     assert len(found) == len(set(found))
     seen3 = {p for p, c in zip(*np.unique(discs.ids, return_counts=True)) if c >= 3}
     assert len(set(found) & seen3) >= 0.95 * len(seen3)
-    res = out.results
+    res = out.results.to_json()
     assert res["uncoded"]["identified_targets"] == len(groups)
     assert set(res["points"]) >= set(groups)
     for k, name in enumerate(PARAM_NAMES):

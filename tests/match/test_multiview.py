@@ -4,10 +4,10 @@ field full of near-ambiguous targets, and most targets seen in three images iden
 import numpy as np
 import pytest
 
-from pipeline.adjust.simulate import TRUTH_PARAMS, crowded_points, make_block, room_exteriors
 from pipeline.camera import Camera, rotation_matrix
 from pipeline.config import CameraConfig
 from pipeline.match.multiview import Oriented, match_multiview
+from tests.blocks import TRUTH_PARAMS, crowded_points, make_block, room_exteriors
 
 SIZE = (4.0, 5.0, 3.0)
 

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from pipeline.adjust.simulate import box_points, look_rotation
 from pipeline.orient.geometry import skew
 from pipeline.orient.relative import angular_errors, relative_orientation, triangulation_angles
+from tests.blocks import box_points, look_rotation
 
 
 def two_views(rng, n=80):

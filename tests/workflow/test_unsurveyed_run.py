@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from pipeline import io
-from pipeline.adjust.simulate import room_block
+from tests.blocks import room_block
 
 ROOT = Path(__file__).parents[2]
 

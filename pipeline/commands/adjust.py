@@ -1,18 +1,18 @@
 """`fisheye adjust CONFIG [--out DIR]`: input.observations + input.reference -> results.json.
 
 Without input.reference the block is bootstrapped from its observations
-(pipeline.adjust.unsurveyed), scaled by input.distances if given, and points.csv is written.
+(pipeline.adjust.unsurveyed, docs/unsurveyed.md), scaled by input.distances if given, and
+points.csv is written.
 
-results.json (SPEC section 4) is written atomically beside config.effective.yaml, and only
+results.json (docs/conventions.md) is written atomically beside config.effective.yaml, and only
 for a converged adjustment: a stale one from an earlier run is removed first.
 """
 
 import logging
 from pathlib import Path
 
-from pipeline import config, io
-from pipeline.adjust.engine import adjust
-from pipeline.adjust.unsurveyed import adjust_unsurveyed
+from pipeline import config, io, results
+from pipeline.commands import config_arguments
 from pipeline.errors import ConfigError
 
 log = logging.getLogger(__name__)
@@ -25,7 +25,13 @@ def _input(cfg, key):
     return path
 
 
+def add_arguments(parser):
+    config_arguments(parser)
+
+
 def main(args):
+    from pipeline.adjust.engine import adjust
+
     cfg = config.load(args.config)
     out_dir = Path(args.out) if args.out else Path(cfg.output.dir)
     observations = io.read_observations(_input(cfg, "observations"))
@@ -35,13 +41,15 @@ def main(args):
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "results.json").unlink(missing_ok=True)
     if reference is None:  # no survey: bootstrapped from the coded targets, points.csv
+        from pipeline.adjust.unsurveyed import adjust_unsurveyed
+
         outcome = adjust_unsurveyed(observations, cfg.camera, cfg.adjustment, distances)
-        result, results = outcome.result, outcome.results
+        result, typed = outcome.result, outcome.results
         io.write_reference(out_dir / "points.csv", outcome.points)
     else:
         result = adjust(observations, reference, cfg.camera, cfg.adjustment)
-        results = result.to_json()
-    io.write_json(out_dir / "results.json", results)
+        typed = result.results()
+    results.write(out_dir / "results.json", typed)
     config.dump(cfg, out_dir / "config.effective.yaml")
     print(f"adjust: {cfg.adjustment.mode} {cfg.camera.model}, sigma0 {result.sigma0_px:.4f} px, "
           f"{len(result.outliers)} outliers removed, {len(result.warnings)} warnings -> "

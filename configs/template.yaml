@@ -25,6 +25,7 @@ targets:
   min_marker_px: 12.0  # smallest ArUco marker side decoded [px]
   match_gate: 4.0  # gate of uncoded matching in resection residual RMS
   min_coded: 6  # coded targets an image needs for its resection
+  eccentricity: auto  # correct the measured disc centres to the images of the disc centres after a bundle converges, and adjust again (docs/adjustment.md); one of: auto, off
 
 input:
   images: ""  # folder or glob of calibration images; relative to this file

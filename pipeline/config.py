@@ -63,6 +63,9 @@ class TargetsConfig:
     match_gate: float = option(4.0, "gate of uncoded matching in resection residual RMS",
                                min=1.0)
     min_coded: int = option(6, "coded targets an image needs for its resection", min=4)
+    eccentricity: str = option("auto", "correct the measured disc centres to the images of the "
+                               "disc centres after a bundle converges, and adjust again "
+                               "(docs/adjustment.md)", choices=("auto", "off"))
 
 
 @dataclass(frozen=True)

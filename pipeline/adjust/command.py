@@ -8,7 +8,7 @@ import logging
 from pathlib import Path
 
 from pipeline import config, io
-from pipeline.adjust.engine import adjust
+from pipeline.adjust.eccentricity import adjust_block, results_json
 from pipeline.errors import ConfigError
 
 log = logging.getLogger(__name__)
@@ -28,10 +28,13 @@ def main(args):
     reference = io.read_reference(_input(cfg, "reference"))
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "results.json").unlink(missing_ok=True)
-    result = adjust(observations, reference, cfg.camera, cfg.adjustment)
-    io.write_json(out_dir / "results.json", result.to_json())
+    result, correction, _ = adjust_block(observations, reference, cfg.camera, cfg.adjustment,
+                                         cfg.targets)
+    io.write_json(out_dir / "results.json", results_json(result, correction))
     config.dump(cfg, out_dir / "config.effective.yaml")
+    ecc = "" if correction is None else \
+        f", eccentricity RMS {correction.to_json()['rms_px']:.4f} px corrected"
     print(f"adjust: {cfg.adjustment.mode} {cfg.camera.model}, sigma0 {result.sigma0_px:.4f} px, "
-          f"{len(result.outliers)} outliers removed, {len(result.warnings)} warnings -> "
+          f"{len(result.outliers)} outliers removed, {len(result.warnings)} warnings{ecc} -> "
           f"{out_dir / 'results.json'}")
     return 0

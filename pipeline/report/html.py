@@ -46,6 +46,15 @@ def _thumbnail(path, max_side=900):
     return data.tobytes() if ok else None
 
 
+def _eccentricity(entry):
+    if not entry:
+        return "not applied (targets.eccentricity: off, or not a bundle)"
+    return (f"{entry['n']} observations corrected, RMS {entry['rms_px']:.4f} px, max "
+            f"{entry['max_px']:.4f} px (d = {entry['diameter_m'] * 1000:g} mm; normals: "
+            f"{entry['normals']['plane']} from the local plane, {entry['normals']['cameras']} "
+            "facing the cameras)")
+
+
 def _summary(results):
     rows = [
         ("model", results["model"]), ("mode", results["mode"]),
@@ -58,6 +67,7 @@ def _summary(results):
         ("object point precision RMS X, Y, Z",
          ", ".join(f"{results['object_precision_rms_mm'][k]:.3f}" for k in "XYZ") + " mm"),
         ("outliers removed", str(len(results.get("outliers", [])))),
+        ("eccentricity correction", _eccentricity(results.get("eccentricity"))),
     ]
     check = results.get("check_points")
     if check and check.get("n"):

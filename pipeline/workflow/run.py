@@ -42,6 +42,15 @@ def adjust_to_json(observations, reference, camera_cfg, settings):
     return adjust(observations, reference, camera_cfg, settings).to_json()
 
 
+def adjust_run(observations, reference, cfg):
+    """(results.json dict, the observations adjusted: eccentricity-corrected where it was)."""
+    from pipeline.adjust.eccentricity import adjust_block, results_json
+
+    result, correction, adjusted = adjust_block(observations, reference, cfg.camera,
+                                                cfg.adjustment, cfg.targets)
+    return results_json(result, correction), adjusted
+
+
 class _LogToFile:
     """Attach a run.log handler to the package logger for the duration of one run."""
 
@@ -104,11 +113,15 @@ def _run(cfg, out_dir, force, summary, compare):
     summary.images, summary.observations = len(obs.image_names()), len(obs)
     log.info("%d observations in %d images%s", len(obs), summary.images,
              " (detection cached)" if measured.cached else "")
-    results = adjust_to_json(obs, reference, cfg.camera, cfg.adjustment)
+    results, adjusted_obs = adjust_run(obs, reference, cfg)
     io.write_json(out_dir / "results.json", results)
     summary.sigma0_px = results["sigma0_px"]
     log.info("adjustment: sigma0 %.4f px, %s", results["sigma0_px"],
              "converged" if results["converged"] else "NOT converged")
+    if "eccentricity" in results:
+        ecc = results["eccentricity"]
+        log.info("eccentricity: %d corrections, RMS %.4f px, max %.4f px, %d more adjustments",
+                 ecc["n"], ecc["rms_px"], ecc["max_px"], ecc["rounds"])
     comparison_rows = comparison_results = None
     if compare:
         outcome = write_comparison(cfg, without_outliers(obs, results), reference, out_dir,
@@ -116,7 +129,7 @@ def _run(cfg, out_dir, force, summary, compare):
         comparison_rows = outcome.rows
         comparison_results = {m: r for (a, m, p), r in outcome.results.items()
                               if a == "bundle" and p == "+A"}
-    report = write_report(out_dir / "report.html", results, obs,
+    report = write_report(out_dir / "report.html", results, adjusted_obs,
                           comparison_rows=comparison_rows, comparison_results=comparison_results,
                           overlays=measured.overlays if cfg.report.overlays else (),
                           truth=io.read_json(cfg.input.truth) if cfg.input.truth else None,

@@ -48,7 +48,9 @@ def measure(cfg, out_dir, force=False):
 
     images = detect_command.list_images(cfg.input.images)
     files = [*images, *(p for p in (cfg.input.reference, cfg.input.approximate) if p)]
-    settings = {"camera": config.to_dict(cfg.camera), "targets": config.to_dict(cfg.targets)}
+    targets = config.to_dict(cfg.targets)
+    targets.pop("eccentricity")  # an adjustment setting: changing it keeps the detection
+    settings = {"camera": config.to_dict(cfg.camera), "targets": targets}
     cache = StageCache(out_dir / ".cache")
     key = stage_key("detect", settings, files)
     folder = None if force else cache.lookup("detect", key)

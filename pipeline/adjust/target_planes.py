@@ -1,0 +1,85 @@
+"""Unit normals of flat targets from the point field and the cameras that see them.
+
+A target's normal is that of the local plane through it and its neighbours: of the planes
+through the target and two of its `PAIRED` nearest points, the one that most of its `VOTERS`
+nearest points lie on (within `tol_m`) and that has every observing camera in front of it (a
+flat target is seen from its front only), refitted to all its inliers. Candidates come from
+close by, votes from further: on a face of a room the face's plane collects the points of the
+face, while a plane that happens to pass near a few points of two faces collects no more.
+Accepted when at least four points lie on it and they spread in two directions (not a line). Otherwise
+(an isolated target, a corner of the room, a curved field) the normal points from the target
+to the mean of its observing cameras' centres: a fallback, often tens of degrees off, so the
+eccentricity computed with it is only roughly right; `source` tells which targets have it.
+Vectorised over points and candidate planes.
+"""
+
+from dataclasses import dataclass
+from itertools import combinations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+PAIRED = 10
+VOTERS = 24
+MIN_INLIERS = 4
+
+
+@dataclass(frozen=True)
+class TargetNormals:
+    normal: np.ndarray    # (P, 3) unit, towards the observing cameras
+    from_plane: np.ndarray  # (P,) True: local plane of the field; False: facing the cameras
+
+    def counts(self):
+        return {"plane": int(self.from_plane.sum()), "cameras": int((~self.from_plane).sum())}
+
+
+def _camera_sides(normals, points, obs_point, obs_centre, n_points):
+    """(P, M) True where every camera observing point p lies in front of candidate plane m."""
+    rel = obs_centre - points[obs_point]                          # (n_obs, 3)
+    side = np.einsum("omk,ok->om", normals[obs_point], rel) > 0  # (n_obs, M)
+    ok = np.ones((n_points, normals.shape[1]), bool)
+    np.logical_and.at(ok, obs_point, side)
+    return ok
+
+
+def target_normals(points_m, obs_point, obs_centre_m, tol_m, paired=PAIRED, voters=VOTERS):
+    """TargetNormals of points (P, 3) observed from camera centres obs_centre_m (n_obs, 3),
+    obs_point (n_obs,) indexing the points; see the module docstring."""
+    points = np.asarray(points_m, float)
+    obs_point = np.asarray(obs_point, int)
+    n = len(points)
+    k = min(voters, n - 1)
+    k_pair = min(paired, k)
+    seen = np.zeros((n, 3))
+    np.add.at(seen, obs_point, obs_centre_m)
+    count = np.bincount(obs_point, minlength=n)[:, None]
+    towards = seen / np.maximum(count, 1) - points
+    towards /= np.maximum(np.linalg.norm(towards, axis=1, keepdims=True), 1e-12)
+    if k < MIN_INLIERS:
+        return TargetNormals(towards, np.zeros(n, bool))
+
+    near = cKDTree(points).query(points, k + 1)[1][:, 1:]
+    rel = points[near] - points[:, None]                         # (P, k, 3)
+    pairs = np.array(list(combinations(range(k_pair), 2)))       # (M, 2)
+    cross = np.cross(rel[:, pairs[:, 0]], rel[:, pairs[:, 1]])   # (P, M, 3)
+    size = np.linalg.norm(cross, axis=-1)
+    spans = np.linalg.norm(rel[:, pairs[:, 0]], axis=-1) * np.linalg.norm(rel[:, pairs[:, 1]],
+                                                                         axis=-1)
+    proper = size > 0.2 * spans  # the two neighbours are not in line with the target
+    normals = cross / np.maximum(size, 1e-300)[..., None]
+    normals *= np.where(np.einsum("pmk,pk->pm", normals, towards) < 0, -1.0, 1.0)[..., None]
+    inlier = np.abs(np.einsum("pmk,pjk->pmj", normals, rel)) < tol_m        # (P, M, k)
+    score = np.where(proper & _camera_sides(normals, points, obs_point, obs_centre_m, n),
+                     inlier.sum(-1), -1)
+    best = np.argmax(score, axis=1)
+    chosen = inlier[np.arange(n), best]                          # (P, k)
+
+    # Refit: the plane through the target (it lies on it) and its inliers, least squares.
+    w = chosen[..., None].astype(float)
+    scatter = np.einsum("pjk,pjl->pkl", rel * w, rel)
+    eigval, eigvec = np.linalg.eigh(scatter)
+    refit = eigvec[..., 0]
+    refit *= np.where(np.einsum("pk,pk->p", refit, towards) < 0, -1.0, 1.0)[:, None]
+    spread = eigval[:, 1] > (2.0 * tol_m) ** 2  # inliers span two directions, not one line
+    good = (score[np.arange(n), best] >= MIN_INLIERS) & spread
+    return TargetNormals(np.where(good[:, None], refit, towards), good)

@@ -18,7 +18,8 @@ import numpy as np
 from bench.eccentricity_blocks import DIAMETERS_M, IMAGES, LAYOUT, block
 from pipeline import config, io
 from pipeline.adjust import adjust
-from pipeline.adjust.eccentricity import adjust_with_eccentricity
+from pipeline.adjust.eccentricity import adjust_with_eccentricity, eccentricity_offsets
+from pipeline.adjust.target_planes import TargetNormals, facing_cameras
 from pipeline.camera import Camera, gon_to_rad
 from pipeline.camera.eccentricity import eccentricity_object_mm, mm_to_px_offset
 from pipeline.workflow.detect_command import detect_to_folder
@@ -46,7 +47,8 @@ def true_eccentricity_px(folder, observations, diameter_m):
     exterior = np.array([[*(truth["images"][i][k] for k in ("X0", "Y0", "Z0")),
                           *gon_to_rad([truth["images"][i][k] for k in ("omega", "phi", "kappa")])]
                          for i in observations.images])
-    offset, _ = eccentricity_object_mm(camera.model, ref.xyz_m[[index[p] for p in observations.ids]],
+    centres = ref.xyz_m[[index[p] for p in observations.ids]]
+    offset, _ = eccentricity_object_mm(camera.model, centres,
                                        np.array([normals[p] for p in observations.ids]),
                                        diameter_m / 2, exterior, camera.params)
     return mm_to_px_offset(offset, camera.pixel_size_mm)
@@ -72,12 +74,18 @@ def evaluate(diameter_m):
     result, corr = adjust_with_eccentricity(obs, ref, cfg.camera, cfg.adjustment, diameter_m,
                                             first=first)
     c = corr.corrected
+    layout = result.layout
+    fallback = TargetNormals(facing_cameras(result.state.points, layout.obs_point,
+                                            result.state.centre[layout.obs_image]),
+                             np.ones(layout.n_points, bool))  # used as if from a plane
+    rough = eccentricity_offsets(result, obs, diameter_m, fallback)[0]
     slope = float((error * bias).sum() / (bias**2).sum())
     checks = [r.to_json().get("check_points", {}).get("rms_mm", {}) for r in (first, result)]
     return {"d": f"{diameter_m * 1000:.0f} mm", "n": int(c.sum()), "n_obs": len(obs),
             "bias_before": (_rms(bias[c]), _max(bias[c])),
             "bias_after": (_rms(bias[c] - corr.offsets_px[c]),
                            _max(bias[c] - corr.offsets_px[c])),
+            "fallback": _rms(bias[c] - rough[c]),
             "measured": (_rms(error), _rms(error - corr.offsets_px)),
             "slope": slope, "sigma0": (first.sigma0_px, result.sigma0_px),
             "check_mm": [float(np.sqrt(sum(v**2 for v in ch.values()))) if ch else float("nan")
@@ -94,13 +102,15 @@ def main():
     rows = [evaluate(d) for d in DIAMETERS_M]
     table = _table(
         ["disc d", "obs", "bias before RMS / max px", "bias after RMS / max px",
-         "measured - truth RMS px, before / after", "slope", "sigma0 px before / after",
-         "check points 3-D RMS mm before / after", "rounds", "normals plane / cameras"],
+         "after, normals facing the cameras, RMS px", "measured - truth RMS px, before / "
+         "after", "slope", "sigma0 px before / after",
+         "check points 3-D RMS mm before / after", "rounds", "targets on a plane / not"],
         [[r["d"], f"{r['n']}/{r['n_obs']}",
           "{:.4f} / {:.4f}".format(*r["bias_before"]), "{:.5f} / {:.5f}".format(*r["bias_after"]),
+          f"{r['fallback']:.4f}",
           "{:.4f} / {:.4f}".format(*r["measured"]), f"{r['slope']:.2f}",
           "{:.4f} / {:.4f}".format(*r["sigma0"]), "{:.3f} / {:.3f}".format(*r["check_mm"]),
-          r["rounds"], f"{r['normals']['plane']} / {r['normals']['cameras']}"] for r in rows])
+          r["rounds"], f"{r['normals']['plane']} / {r['normals']['none']}"] for r in rows])
     worst = max(r["bias_after"][0] for r in rows)
     return "\n".join([
         "## Eccentricity correction (targets.eccentricity: auto)", "",
@@ -112,6 +122,8 @@ def main():
         "correction from the adjusted geometry and estimated normals. Measured - truth: the "
         "detector's centres against truth/observations.csv, noise included. Slope: the "
         "measured error regressed on the true eccentricity (1: the detector measures the "
-        "centroid of the disc image the correction models).", "",
+        "centroid of the disc image the correction models). The column with normals facing the "
+        "cameras shows what that fallback would leave: no better than none, so targets off "
+        "any local plane stay uncorrected.", "",
         table, "",
         f"Target: bias after at most 0.01 px RMS at every size: worst {worst:.5f} px.", ""])

@@ -10,10 +10,10 @@ build/bench_eccentricity/d<mm>; delete the folder to render again.
 
 from pathlib import Path
 
+from pipeline.config import to_dict
 from pipeline.synth import build_scene, image_path, load_synth_config, render_image, write_image
 from pipeline.synth.block import write_truth
 from pipeline.synth.config import synth_config
-from pipeline.config import to_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 CACHE = ROOT / "build" / "bench_eccentricity"

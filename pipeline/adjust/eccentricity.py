@@ -6,7 +6,8 @@ observation from the adjusted geometry (camera, orientation, adjusted point, the
 normal from the local plane of the adjusted points, the configured diameter) through the camera
 model (pipeline.camera.eccentricity), subtracted from the measured centres, and the block is
 adjusted again from the converged solution, until no correction changes by more than
-TOL_PX (at most MAX_ROUNDS adjustments more).
+TOL_PX (at most MAX_ROUNDS adjustments more). Targets without a local plane (see
+target_planes) are left as measured: no normal, no correction.
 """
 
 from dataclasses import dataclass
@@ -30,7 +31,7 @@ class EccentricityCorrection:
 
     offsets_px: np.ndarray
     corrected: np.ndarray
-    normals: dict         # {"plane": n, "cameras": n} targets by source of their normal
+    normals: dict         # {"plane": n, "none": n} targets with and without a local plane
     rounds: int           # adjustments with corrections
     change_px: float      # largest change of a correction after the last adjustment
     diameter_m: float
@@ -49,12 +50,14 @@ def enabled(targets, settings):
     return targets.eccentricity == "auto" and settings.mode == "bundle"
 
 
-def eccentricity_offsets(result, observations, diameter_m):
+def eccentricity_offsets(result, observations, diameter_m, normals=None):
     """(offsets (n, 2) px, valid (n,), TargetNormals) of io.Observations from the geometry of
-    an AdjustmentResult: centre of the disc image minus the projected disc centre."""
+    an AdjustmentResult: centre of the disc image minus the projected disc centre. The
+    normals (one per adjusted point) come from target_normals unless given."""
     layout, state = result.layout, result.state
-    normals = target_normals(state.points, layout.obs_point, state.centre[layout.obs_image],
-                             PLANE_TOL * diameter_m)
+    if normals is None:
+        normals = target_normals(state.points, layout.obs_point,
+                                 state.centre[layout.obs_image], PLANE_TOL * diameter_m)
     image_index = {name: a for a, name in enumerate(layout.images)}
     point_index = {pid: p for p, pid in enumerate(layout.point_ids)}
     a = np.array([image_index.get(name, -1) for name in observations.images], int)
@@ -68,7 +71,7 @@ def eccentricity_offsets(result, observations, diameter_m):
     offsets = np.zeros((len(observations), 2))
     valid = np.zeros(len(observations), bool)
     offsets[known] = mm_to_px_offset(offset_mm, result.camera_cfg.pixel_size_mm)
-    valid[known] = ok
+    valid[known] = ok & normals.from_plane[p]
     return np.where(valid[:, None], offsets, 0.0), valid, normals
 
 

@@ -6,10 +6,11 @@ nearest points lie on (within `tol_m`) and that has every observing camera in fr
 flat target is seen from its front only), refitted to all its inliers. Candidates come from
 close by, votes from further: on a face of a room the face's plane collects the points of the
 face, while a plane that happens to pass near a few points of two faces collects no more.
-Accepted when at least four points lie on it and they spread in two directions (not a line). Otherwise
-(an isolated target, a corner of the room, a curved field) the normal points from the target
-to the mean of its observing cameras' centres: a fallback, often tens of degrees off, so the
-eccentricity computed with it is only roughly right; `source` tells which targets have it.
+Accepted when at least four points lie on it and they spread in two directions (not a line).
+Elsewhere (an isolated target, a curved field) `normal` points from the target to the mean of
+its observing cameras' centres and `from_plane` is False: only an orientation, often tens of
+degrees off the target's plane (in the synthetic room a correction with it removes 1 % of the
+eccentricity: bench/results.md), so the correction leaves those targets as measured.
 Vectorised over points and candidate planes.
 """
 
@@ -30,7 +31,7 @@ class TargetNormals:
     from_plane: np.ndarray  # (P,) True: local plane of the field; False: facing the cameras
 
     def counts(self):
-        return {"plane": int(self.from_plane.sum()), "cameras": int((~self.from_plane).sum())}
+        return {"plane": int(self.from_plane.sum()), "none": int((~self.from_plane).sum())}
 
 
 def _camera_sides(normals, points, obs_point, obs_centre, n_points):
@@ -42,6 +43,16 @@ def _camera_sides(normals, points, obs_point, obs_centre, n_points):
     return ok
 
 
+def facing_cameras(points_m, obs_point, obs_centre_m):
+    """(P, 3) unit vectors from each point to the mean centre of the cameras observing it."""
+    points = np.asarray(points_m, float)
+    seen = np.zeros_like(points)
+    np.add.at(seen, obs_point, obs_centre_m)
+    count = np.bincount(obs_point, minlength=len(points))[:, None]
+    towards = seen / np.maximum(count, 1) - points
+    return towards / np.maximum(np.linalg.norm(towards, axis=1, keepdims=True), 1e-12)
+
+
 def target_normals(points_m, obs_point, obs_centre_m, tol_m, paired=PAIRED, voters=VOTERS):
     """TargetNormals of points (P, 3) observed from camera centres obs_centre_m (n_obs, 3),
     obs_point (n_obs,) indexing the points; see the module docstring."""
@@ -50,11 +61,7 @@ def target_normals(points_m, obs_point, obs_centre_m, tol_m, paired=PAIRED, vote
     n = len(points)
     k = min(voters, n - 1)
     k_pair = min(paired, k)
-    seen = np.zeros((n, 3))
-    np.add.at(seen, obs_point, obs_centre_m)
-    count = np.bincount(obs_point, minlength=n)[:, None]
-    towards = seen / np.maximum(count, 1) - points
-    towards /= np.maximum(np.linalg.norm(towards, axis=1, keepdims=True), 1e-12)
+    towards = facing_cameras(points, obs_point, obs_centre_m)
     if k < MIN_INLIERS:
         return TargetNormals(towards, np.zeros(n, bool))
 

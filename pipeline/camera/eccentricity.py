@@ -38,7 +38,7 @@ def plane_axes(normal):
 
 
 def rim_points(centre, normal, radius, samples=RIM_SAMPLES):
-    """(..., samples, 3) points on the circle of `radius` about `centre` in the plane of `normal`."""
+    """(..., samples, 3) points of the circle of `radius` about `centre` normal to `normal`."""
     a, b = plane_axes(normal)
     t = np.linspace(0.0, 2.0 * np.pi, samples, endpoint=False)
     r = np.asarray(radius, dtype=float)[..., None, None]

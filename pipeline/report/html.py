@@ -50,9 +50,8 @@ def _eccentricity(entry):
     if not entry:
         return "not applied (targets.eccentricity: off, or not a bundle)"
     return (f"{entry['n']} observations corrected, RMS {entry['rms_px']:.4f} px, max "
-            f"{entry['max_px']:.4f} px (d = {entry['diameter_m'] * 1000:g} mm; normals: "
-            f"{entry['normals']['plane']} from the local plane, {entry['normals']['cameras']} "
-            "facing the cameras)")
+            f"{entry['max_px']:.4f} px (d = {entry['diameter_m'] * 1000:g} mm; "
+            f"{entry['normals']['none']} targets off any local plane left as measured)")
 
 
 def _summary(results):

@@ -10,10 +10,11 @@ from pipeline import config, io
 from pipeline.adjust.eccentricity import (
     adjust_block,
     adjust_with_eccentricity,
+    eccentricity_offsets,
     enabled,
     results_json,
 )
-from pipeline.adjust.target_planes import target_normals
+from pipeline.adjust.target_planes import TargetNormals, target_normals
 from pipeline.camera.eccentricity import eccentricity_object_mm, mm_to_px_offset
 from pipeline.errors import ConfigError
 from pipeline.synth import build_scene, synth_config, truth_observations
@@ -100,6 +101,15 @@ def test_bundle_recovers_disc_centres_from_centroids(room):
     assert result.sigma0_px < 0.1 * SETTINGS.sigma_px  # no systematic error left
     truth_c = scene.params[0]
     assert abs(result.camera_params(scene.image_names[0])[0] - truth_c) < 2e-5
+    # A target without a local plane has no normal: it is left as measured.
+    normals = target_normals(result.state.points, result.layout.obs_point,
+                             result.state.centre[result.layout.obs_image], 0.01)
+    off_plane = np.arange(result.layout.n_points) % 3 == 0
+    normals = TargetNormals(normals.normal, normals.from_plane & ~off_plane)
+    offsets, valid, _ = eccentricity_offsets(result, measured, d, normals)
+    left = np.isin(measured.ids, np.array(result.layout.point_ids)[off_plane])
+    assert left.any() and not valid[left].any() and not offsets[left].any()
+    assert valid[~left].all()
 
 
 def test_off_and_resection_leave_the_observations(room):

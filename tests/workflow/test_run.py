@@ -66,6 +66,10 @@ def test_run_writes_every_output(sample_run):
     assert SPEC_KEYS <= set(results)
     assert results["converged"] and len(results["images"]) == 10
     assert "report.html" in proc.stdout and "Spatial resection" in proc.stdout
+    # targets.eccentricity: auto (the default) corrected every observation of the bundle.
+    ecc = results["eccentricity"]
+    assert ecc["n"] >= 0.95 * results["n_image_points"] and 0.005 < ecc["rms_px"] < ecc["max_px"]
+    assert "eccentricity correction" in (out / "report.html").read_text(encoding="utf-8")
 
 
 def test_paper_pattern_of_the_model_comparison(sample_run):

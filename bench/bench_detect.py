@@ -12,8 +12,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from bench.bench_eccentricity import true_eccentricity_px
 from pipeline import config, io
-from pipeline.camera import Camera, gon_to_rad, project_object
 from pipeline.detect.detector import detect
 from pipeline.detect.imageio import read_green
 from pipeline.match.identify import identify
@@ -22,7 +22,6 @@ from pipeline.workflow.detect_command import nominal_camera
 ROOT = Path(__file__).resolve().parents[1]
 FULL = ROOT / "build" / "synth_full"
 CACHE = ROOT / "build" / "bench_detect"
-RIM = 96
 
 
 def _block():
@@ -54,40 +53,8 @@ def _rms(x):
 def eccentricity_px(block, truth, scale=1.0):
     """Image of the disc rim's area centroid minus the projected disc centre, (N, 2) px, for
     every truth observation; `scale` multiplies the disc diameter."""
-    cam_json = io.read_json(block / "truth" / "camera.json")
-    camera = Camera.from_parameters(cam_json["model"], cam_json["width_px"],
-                                    cam_json["height_px"], cam_json["pixel_size_mm"],
-                                    cam_json["parameters"])
-    ref = io.read_reference(block / "reference.csv")
-    normals = {}
-    with open(block / "truth" / "targets.csv", encoding="utf-8") as handle:
-        next(handle)
-        for line in handle:
-            f = line.strip().split(",")
-            normals[f[0]] = np.array([float(f[4]), float(f[5]), float(f[6])])
     d = config.load(block / "config.yaml").targets.dot_diameter_m * scale
-    index = ref.index()
-    out = np.zeros((len(truth), 2))
-    t = np.linspace(0, 2 * np.pi, RIM, endpoint=False)
-    for k, (image, pid) in enumerate(zip(truth.images, truth.ids)):
-        e = cam_json["images"][image]
-        ext = np.array([e["X0"], e["Y0"], e["Z0"],
-                        *gon_to_rad([e["omega"], e["phi"], e["kappa"]])])
-        n = normals[pid]
-        a = np.cross(n, [0.0, 0.0, 1.0] if abs(n[2]) < 0.9 else [0.0, 1.0, 0.0])
-        a /= np.linalg.norm(a)
-        b = np.cross(n, a)
-        centre = ref.xyz_m[index[pid]]
-        rim = centre + 0.5 * d * (np.cos(t)[:, None] * a + np.sin(t)[:, None] * b)
-        xy, _ = project_object(camera.model, np.vstack([centre, rim]), ext, camera.params)
-        uv = camera.mm_to_px(xy)
-        x, y = uv[1:, 0], uv[1:, 1]
-        x1, y1 = np.roll(x, -1), np.roll(y, -1)
-        cross = x * y1 - x1 * y
-        area = cross.sum() / 2
-        cen = np.array([((x + x1) * cross).sum(), ((y + y1) * cross).sum()]) / (6 * area)
-        out[k] = cen - uv[0]
-    return out
+    return true_eccentricity_px(block, truth, d)
 
 
 def _peers(gray8, truth_uv):
@@ -198,9 +165,10 @@ def main():
     out += ["Eccentricity (geometry, not the detector): image of the disc area's centroid minus "
             "the projected disc centre, truth camera, every visible target of the block:", "",
             _table(["disc d", "RMS px", "max px", "RMS <60 deg", "RMS >=60 deg"], ecc_rows),
-            "", "Not corrected yet: it stays in the observations as a systematic error. With "
-            f"the eccentricity of the 20 mm discs removed, the centre RMS would be "
-            f"{_rms(residual):.4f} px instead of {_rms(e):.4f} px.", ""]
+            "", "The detector leaves it in its centres; `targets.eccentricity: auto` removes it "
+            "after the bundle (section Eccentricity correction). With the eccentricity of the "
+            f"20 mm discs removed, the centre RMS here is {_rms(residual):.4f} px instead of "
+            f"{_rms(e):.4f} px.", ""]
     peer_rows = [["this detector", len(e), f"{_rms(e):.4f}", f"{e.max():.3f}",
                   int((e > 0.15).sum()), f"{np.mean(times):.2f}"]]
     for label, items in peers.items():

@@ -22,6 +22,7 @@ from pipeline.camera.eccentricity import eccentricity_object_mm, mm_to_px_offset
 TOL_PX = 1e-3
 MAX_ROUNDS = 4
 PLANE_TOL = 0.25  # planarity tolerance of the local target plane, in units of d
+CHUNK = 8192      # observations per vectorised call
 
 
 @dataclass(frozen=True)
@@ -65,9 +66,12 @@ def eccentricity_offsets(result, observations, diameter_m, normals=None):
     known = (a >= 0) & (p >= 0)
     a, p = a[known], p[known]
     exteriors = np.array([result.exterior(name) for name in layout.images]).reshape(-1, 6)
-    offset_mm, ok = eccentricity_object_mm(result.camera_cfg.model, state.points[p],
-                                           normals.normal[p], diameter_m / 2, exteriors[a],
-                                           state.params[a])
+    offset_mm, ok = np.zeros((len(p), 2)), np.zeros(len(p), bool)
+    for s in range(0, len(p), CHUNK):  # bounded memory: CHUNK x 64 rim points at a time
+        k = slice(s, s + CHUNK)
+        offset_mm[k], ok[k] = eccentricity_object_mm(
+            result.camera_cfg.model, state.points[p[k]], normals.normal[p[k]], diameter_m / 2,
+            exteriors[a[k]], state.params[a[k]])
     offsets = np.zeros((len(observations), 2))
     valid = np.zeros(len(observations), bool)
     offsets[known] = mm_to_px_offset(offset_mm, result.camera_cfg.pixel_size_mm)

@@ -23,6 +23,7 @@ from scipy.spatial import cKDTree
 PAIRED = 10
 VOTERS = 24
 MIN_INLIERS = 4
+CHUNK = 2048  # targets per vectorised step
 
 
 @dataclass(frozen=True)
@@ -32,15 +33,6 @@ class TargetNormals:
 
     def counts(self):
         return {"plane": int(self.from_plane.sum()), "none": int((~self.from_plane).sum())}
-
-
-def _camera_sides(normals, points, obs_point, obs_centre, n_points):
-    """(P, M) True where every camera observing point p lies in front of candidate plane m."""
-    rel = obs_centre - points[obs_point]                          # (n_obs, 3)
-    side = np.einsum("omk,ok->om", normals[obs_point], rel) > 0  # (n_obs, M)
-    ok = np.ones((n_points, normals.shape[1]), bool)
-    np.logical_and.at(ok, obs_point, side)
-    return ok
 
 
 def facing_cameras(points_m, obs_point, obs_centre_m):
@@ -66,20 +58,38 @@ def target_normals(points_m, obs_point, obs_centre_m, tol_m, paired=PAIRED, vote
         return TargetNormals(towards, np.zeros(n, bool))
 
     near = cKDTree(points).query(points, k + 1)[1][:, 1:]
-    rel = points[near] - points[:, None]                         # (P, k, 3)
     pairs = np.array(list(combinations(range(k_pair), 2)))       # (M, 2)
-    cross = np.cross(rel[:, pairs[:, 0]], rel[:, pairs[:, 1]])   # (P, M, 3)
+    camera_rel = obs_centre_m - points[obs_point]                # (n_obs, 3)
+    normal, good = towards.copy(), np.zeros(n, bool)
+    for s in range(0, n, CHUNK):  # bounded memory: CHUNK x M x k at a time
+        e = min(s + CHUNK, n)
+        seen = (obs_point >= s) & (obs_point < e)
+        normal[s:e], good[s:e] = _local_planes(points[near[s:e]] - points[s:e, None],
+                                               towards[s:e], pairs, obs_point[seen] - s,
+                                               camera_rel[seen], tol_m)
+    return TargetNormals(normal, good)
+
+
+def _local_planes(rel, towards, pairs, obs_point, camera_rel, tol_m):
+    """(normals (p, 3), accepted (p,)) of p targets from their neighbours' offsets rel
+    (p, k, 3), the pairs (M, 2) of neighbours that span candidate planes, and the cameras
+    observing them (obs_point into the p targets, camera_rel = centre - target)."""
+    n = len(rel)
+    cross = np.cross(rel[:, pairs[:, 0]], rel[:, pairs[:, 1]])   # (p, M, 3)
     size = np.linalg.norm(cross, axis=-1)
     spans = np.linalg.norm(rel[:, pairs[:, 0]], axis=-1) * np.linalg.norm(rel[:, pairs[:, 1]],
                                                                          axis=-1)
     proper = size > 0.2 * spans  # the two neighbours are not in line with the target
     normals = cross / np.maximum(size, 1e-300)[..., None]
     normals *= np.where(np.einsum("pmk,pk->pm", normals, towards) < 0, -1.0, 1.0)[..., None]
-    inlier = np.abs(np.einsum("pmk,pjk->pmj", normals, rel)) < tol_m        # (P, M, k)
-    score = np.where(proper & _camera_sides(normals, points, obs_point, obs_centre_m, n),
-                     inlier.sum(-1), -1)
+    inlier = np.abs(np.einsum("pmk,pjk->pmj", normals, rel)) < tol_m        # (p, M, k)
+    # A flat target is seen from its front only: every observing camera in front of the plane.
+    in_front = np.ones(proper.shape, bool)
+    np.logical_and.at(in_front, obs_point,
+                      np.einsum("omk,ok->om", normals[obs_point], camera_rel) > 0)
+    score = np.where(proper & in_front, inlier.sum(-1), -1)
     best = np.argmax(score, axis=1)
-    chosen = inlier[np.arange(n), best]                          # (P, k)
+    chosen = inlier[np.arange(n), best]                          # (p, k)
 
     # Refit: the plane through the target (it lies on it) and its inliers, least squares.
     w = chosen[..., None].astype(float)
@@ -89,4 +99,4 @@ def target_normals(points_m, obs_point, obs_centre_m, tol_m, paired=PAIRED, vote
     refit *= np.where(np.einsum("pk,pk->p", refit, towards) < 0, -1.0, 1.0)[:, None]
     spread = eigval[:, 1] > (2.0 * tol_m) ** 2  # inliers span two directions, not one line
     good = (score[np.arange(n), best] >= MIN_INLIERS) & spread
-    return TargetNormals(np.where(good[:, None], refit, towards), good)
+    return np.where(good[:, None], refit, towards), good

@@ -22,7 +22,7 @@ from pipeline.camera.model import project
 
 # Rim points. A polygon's centroid misses the curved region's by O(1 / samples^2); the
 # Richardson step over the polygon and its every-second-vertex half makes it O(1 / samples^4):
-# 3e-6 px on a 200 px disc image (tests/camera/test_eccentricity.py).
+# under 1e-4 px on a 250 px disc image (against tests/camera/test_eccentricity.py's integral).
 RIM_SAMPLES = 64
 
 

@@ -78,7 +78,7 @@ def evaluate(diameter_m):
     fallback = TargetNormals(facing_cameras(result.state.points, layout.obs_point,
                                             result.state.centre[layout.obs_image]),
                              np.ones(layout.n_points, bool))  # used as if from a plane
-    rough = eccentricity_offsets(result, obs, diameter_m, fallback)[0]
+    rough = eccentricity_offsets(result, obs, diameter_m, fallback).offsets_px
     slope = float((error * bias).sum() / (bias**2).sum())
     checks = [r.to_json().get("check_points", {}).get("rms_mm", {}) for r in (first, result)]
     return {"d": f"{diameter_m * 1000:.0f} mm", "n": int(c.sum()), "n_obs": len(obs),
@@ -90,7 +90,8 @@ def evaluate(diameter_m):
             "slope": slope, "sigma0": (first.sigma0_px, result.sigma0_px),
             "check_mm": [float(np.sqrt(sum(v**2 for v in ch.values()))) if ch else float("nan")
                          for ch in checks],
-            "rounds": corr.rounds, "normals": corr.normals}
+            "rounds": corr.rounds, "normals": corr.normals,
+            "measured_d": corr.measured_diameter_m}
 
 
 def _table(header, rows):
@@ -101,11 +102,12 @@ def _table(header, rows):
 def main():
     rows = [evaluate(d) for d in DIAMETERS_M]
     table = _table(
-        ["disc d", "obs", "bias before RMS / max px", "bias after RMS / max px",
+        ["disc d", "d from the disc images", "obs", "bias before RMS / max px",
+         "bias after RMS / max px",
          "after, normals facing the cameras, RMS px", "measured - truth RMS px, before / "
          "after", "slope", "sigma0 px before / after",
          "check points 3-D RMS mm before / after", "rounds", "targets on a plane / not"],
-        [[r["d"], f"{r['n']}/{r['n_obs']}",
+        [[r["d"], f"{r['measured_d'] * 1000:.1f} mm", f"{r['n']}/{r['n_obs']}",
           "{:.4f} / {:.4f}".format(*r["bias_before"]), "{:.5f} / {:.5f}".format(*r["bias_after"]),
           f"{r['fallback']:.4f}",
           "{:.4f} / {:.4f}".format(*r["measured"]), f"{r['slope']:.2f}",

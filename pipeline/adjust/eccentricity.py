@@ -7,35 +7,41 @@ normal from the local plane of the adjusted points, the configured diameter) thr
 model (pipeline.camera.eccentricity), subtracted from the measured centres, and the block is
 adjusted again from the converged solution, until no correction changes by more than
 TOL_PX (at most MAX_ROUNDS adjustments more). Targets without a local plane (see
-target_planes) are left as measured: no normal, no correction.
+target_planes) are left as measured: no normal, no correction. The corrections scale with
+the square of the diameter, so the detector's disc sizes (`diameter_px`) are compared with
+the images of discs of the configured one, and a mismatch is a warning.
 """
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from pipeline import io
 from pipeline.adjust.engine import adjust
 from pipeline.adjust.target_planes import target_normals
-from pipeline.camera.eccentricity import eccentricity_object_mm, mm_to_px_offset
+from pipeline.camera.eccentricity import disc_image_object_mm, mm_to_px_offset
 
 TOL_PX = 1e-3
 MAX_ROUNDS = 4
 PLANE_TOL = 0.25  # planarity tolerance of the local target plane, in units of d
 CHUNK = 8192      # observations per vectorised call
+DIAMETER_TOLERANCE = 0.1  # warn when the disc images say a diameter this much off the config
 
 
 @dataclass(frozen=True)
 class EccentricityCorrection:
     """Corrections subtracted from the caller's observations (n, 2) px, zero where `corrected`
-    is False (image or point not in the adjustment, or not imageable), and how they came."""
+    is False (image or point not in the adjustment, no local plane, not imageable), and how
+    they came about."""
 
     offsets_px: np.ndarray
     corrected: np.ndarray
     normals: dict         # {"plane": n, "none": n} targets with and without a local plane
     rounds: int           # adjustments with corrections
     change_px: float      # largest change of a correction after the last adjustment
-    diameter_m: float
+    diameter_m: float     # targets.dot_diameter_m, which the corrections use
+    measured_diameter_m: float | None  # what the detector's disc sizes say, where known
 
     def to_json(self):
         size = np.hypot(*self.offsets_px[self.corrected].T)
@@ -43,7 +49,24 @@ class EccentricityCorrection:
                 "max_px": float(size.max()) if len(size) else 0.0,
                 "n": int(self.corrected.sum()), "rounds": self.rounds,
                 "last_change_px": self.change_px, "diameter_m": self.diameter_m,
+                "measured_diameter_m": self.measured_diameter_m,
                 "normals": dict(self.normals)}
+
+    def warning(self):
+        """A message when the discs' images say another diameter than the config."""
+        d, measured = self.diameter_m, self.measured_diameter_m
+        if measured is None or abs(measured / d - 1) <= DIAMETER_TOLERANCE:
+            return None
+        return (f"targets.dot_diameter_m is {d:g} m but the disc images measure "
+                f"{measured:.3g} m: the eccentricity corrections scale with its square; set "
+                "the printed diameter")
+
+
+class Offsets(NamedTuple):
+    offsets_px: np.ndarray  # (n, 2) centre of the disc's image minus the projected centre
+    valid: np.ndarray       # (n,)
+    diameter_px: np.ndarray  # (n,) area-equivalent diameter of the disc's image (0: invalid)
+    normals: object         # the TargetNormals used
 
 
 def enabled(targets, settings):
@@ -52,9 +75,8 @@ def enabled(targets, settings):
 
 
 def eccentricity_offsets(result, observations, diameter_m, normals=None):
-    """(offsets (n, 2) px, valid (n,), TargetNormals) of io.Observations from the geometry of
-    an AdjustmentResult: centre of the disc image minus the projected disc centre. The
-    normals (one per adjusted point) come from target_normals unless given."""
+    """Offsets of io.Observations from the geometry of an AdjustmentResult. The normals (one
+    per adjusted point, TargetNormals) come from target_normals unless given."""
     layout, state = result.layout, result.state
     if normals is None:
         normals = target_normals(state.points, layout.obs_point,
@@ -63,20 +85,32 @@ def eccentricity_offsets(result, observations, diameter_m, normals=None):
     point_index = {pid: p for p, pid in enumerate(layout.point_ids)}
     a = np.array([image_index.get(name, -1) for name in observations.images], int)
     p = np.array([point_index.get(pid, -1) for pid in observations.ids], int)
-    known = (a >= 0) & (p >= 0)
-    a, p = a[known], p[known]
+    known = np.flatnonzero((a >= 0) & (p >= 0))
     exteriors = np.array([result.exterior(name) for name in layout.images]).reshape(-1, 6)
-    offset_mm, ok = np.zeros((len(p), 2)), np.zeros(len(p), bool)
-    for s in range(0, len(p), CHUNK):  # bounded memory: CHUNK x 64 rim points at a time
-        k = slice(s, s + CHUNK)
-        offset_mm[k], ok[k] = eccentricity_object_mm(
+    offset_mm, area_mm2 = np.zeros((len(observations), 2)), np.zeros(len(observations))
+    valid = np.zeros(len(observations), bool)
+    for s in range(0, len(known), CHUNK):  # bounded memory: CHUNK x 64 rim points at a time
+        k = known[s:s + CHUNK]
+        offset_mm[k], area_mm2[k], valid[k] = disc_image_object_mm(
             result.camera_cfg.model, state.points[p[k]], normals.normal[p[k]], diameter_m / 2,
             exteriors[a[k]], state.params[a[k]])
-    offsets = np.zeros((len(observations), 2))
-    valid = np.zeros(len(observations), bool)
-    offsets[known] = mm_to_px_offset(offset_mm, result.camera_cfg.pixel_size_mm)
-    valid[known] = ok & normals.from_plane[p]
-    return np.where(valid[:, None], offsets, 0.0), valid, normals
+    valid[known] &= normals.from_plane[p[known]]
+    pixel = result.camera_cfg.pixel_size_mm
+    offsets = np.where(valid[:, None], mm_to_px_offset(offset_mm, pixel), 0.0)
+    return Offsets(offsets, valid, np.sqrt(4.0 * area_mm2 / np.pi) / pixel, normals)
+
+
+def measured_diameter_m(observations, offsets, diameter_m):
+    """The disc diameter the detector's `diameter_px` column says (median ratio to the images
+    of discs of `diameter_m`), or None without that column."""
+    column = observations.extra.get("diameter_px")
+    if column is None:
+        return None
+    measured = np.array([float(v) if v not in ("", None) else np.nan for v in column])
+    ok = offsets.valid & np.isfinite(measured) & (offsets.diameter_px > 0)
+    if not ok.any():
+        return None
+    return float(diameter_m * np.median(measured[ok] / offsets.diameter_px[ok]))
 
 
 def corrected_observations(observations, offsets_px):
@@ -94,16 +128,17 @@ def adjust_with_eccentricity(observations, reference, camera, settings, diameter
     applied = np.zeros((len(observations), 2))
     rounds = 0
     while True:
-        offsets, valid, normals = eccentricity_offsets(result, observations, diameter_m)
-        change = float(np.abs(offsets - applied).max()) if len(offsets) else 0.0
+        now = eccentricity_offsets(result, observations, diameter_m)
+        change = float(np.abs(now.offsets_px - applied).max()) if len(observations) else 0.0
         if (rounds and change < TOL_PX) or rounds == MAX_ROUNDS:
             break
-        applied, corrected = offsets, valid
+        applied, corrected = now.offsets_px, now.valid
         result = adjust(corrected_observations(observations, applied), reference, camera,
                         settings, initial=result)
         rounds += 1
-    return result, EccentricityCorrection(applied, corrected, normals.counts(), rounds, change,
-                                          float(diameter_m))
+    return result, EccentricityCorrection(
+        applied, corrected, now.normals.counts(), rounds, change, float(diameter_m),
+        measured_diameter_m(observations, now, diameter_m))
 
 
 def adjust_block(observations, reference, camera, settings, targets):
@@ -121,4 +156,6 @@ def results_json(result, correction):
     out = result.to_json()
     if correction is not None:
         out["eccentricity"] = correction.to_json()
+        if correction.warning():
+            out["warnings"].append(correction.warning())
     return out

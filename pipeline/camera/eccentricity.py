@@ -14,6 +14,8 @@ the image from an ellipse, and a symmetric blur leaves the centroid in place; do
 Vectorised over any leading shape (..., ) of observations: no loop over points or rim samples.
 """
 
+from typing import NamedTuple
+
 import numpy as np
 
 from pipeline.camera.collinearity import object_to_camera
@@ -58,34 +60,53 @@ def polygon_centroid(xy):
     return np.stack([cx, cy], axis=-1), area
 
 
-def eccentricity_mm(model, centre_cam, normal_cam, radius, params, samples=RIM_SAMPLES):
-    """Offset (..., 2) in image mm of the disc image's centroid from the projected disc centre,
-    and a validity mask (..., ): False where the centre or any rim point cannot be imaged.
+class DiscImage(NamedTuple):
+    offset_mm: np.ndarray   # (..., 2) centroid of the disc's image minus the projected centre
+    area_mm2: np.ndarray    # (..., ) area of the disc's image
+    valid: np.ndarray       # (..., ) False where the centre or any rim point cannot be imaged
 
-    centre_cam, normal_cam (..., 3) in the camera frame, radius (...,) in the same unit,
-    params (..., 10) or (10,) as for :func:`pipeline.camera.project`.
-    """
+
+def disc_image_mm(model, centre_cam, normal_cam, radius, params, samples=RIM_SAMPLES):
+    """The DiscImage of discs with centres and unit normals (..., 3) in the camera frame and
+    radius (...,) in the same unit; params (..., 10) or (10,) as for
+    :func:`pipeline.camera.project`. Invalid entries hold zeros."""
     params = np.asarray(params, dtype=float)
     centre = np.asarray(centre_cam, dtype=float)
     rim = rim_points(centre, normal_cam, radius, samples)
     xy_rim, ok_rim = project(model, rim, params[..., None, :])
     xy_centre, ok_centre = project(model, centre, params)
     centroid, area = polygon_centroid(xy_rim)
-    coarse, _ = polygon_centroid(xy_rim[..., ::2, :])
+    coarse, coarse_area = polygon_centroid(xy_rim[..., ::2, :])
     centroid = (4.0 * centroid - coarse) / 3.0
+    area = np.abs(4.0 * area - coarse_area) / 3.0
     valid = ok_centre & ok_rim.all(-1) & (area != 0)
-    return np.where(valid[..., None], centroid - xy_centre, 0.0), valid
+    return DiscImage(np.where(valid[..., None], centroid - xy_centre, 0.0),
+                     np.where(valid, area, 0.0), valid)
 
 
-def eccentricity_object_mm(model, centre_obj, normal_obj, radius, exterior, params,
-                           samples=RIM_SAMPLES):
-    """:func:`eccentricity_mm` for object-space centres and normals (..., 3) seen from
+def disc_image_object_mm(model, centre_obj, normal_obj, radius, exterior, params,
+                         samples=RIM_SAMPLES):
+    """:func:`disc_image_mm` for object-space centres and normals (..., 3) seen from
     exterior orientations (..., 6) (X0, Y0, Z0 in m, omega, phi, kappa in radians)."""
     e = np.asarray(exterior, dtype=float)
     centre_cam = object_to_camera(centre_obj, e)
     normal_cam = np.einsum("...ji,...j->...i", rotation_matrix(e[..., 3:6]),
                            np.asarray(normal_obj, dtype=float))
-    return eccentricity_mm(model, centre_cam, normal_cam, radius, params, samples)
+    return disc_image_mm(model, centre_cam, normal_cam, radius, params, samples)
+
+
+def eccentricity_mm(model, centre_cam, normal_cam, radius, params, samples=RIM_SAMPLES):
+    """(offset (..., 2) mm, valid (...,)) of :func:`disc_image_mm`."""
+    image = disc_image_mm(model, centre_cam, normal_cam, radius, params, samples)
+    return image.offset_mm, image.valid
+
+
+def eccentricity_object_mm(model, centre_obj, normal_obj, radius, exterior, params,
+                           samples=RIM_SAMPLES):
+    """(offset (..., 2) mm, valid (...,)) of :func:`disc_image_object_mm`."""
+    image = disc_image_object_mm(model, centre_obj, normal_obj, radius, exterior, params,
+                                 samples)
+    return image.offset_mm, image.valid
 
 
 def mm_to_px_offset(offset_mm, pixel_size_mm):

@@ -49,8 +49,10 @@ def _thumbnail(path, max_side=900):
 def _eccentricity(entry):
     if not entry:
         return "not applied (targets.eccentricity: off, or not a bundle)"
+    measured = entry.get("measured_diameter_m")
+    size = f", the disc images say {measured * 1000:.3g} mm" if measured else ""
     return (f"{entry['n']} observations corrected, RMS {entry['rms_px']:.4f} px, max "
-            f"{entry['max_px']:.4f} px (d = {entry['diameter_m'] * 1000:g} mm; "
+            f"{entry['max_px']:.4f} px (d = {entry['diameter_m'] * 1000:g} mm{size}; "
             f"{entry['normals']['none']} targets off any local plane left as measured)")
 
 

@@ -99,6 +99,9 @@ def test_bundle_recovers_disc_centres_from_centroids(room):
     assert summary["n"] == len(exact) and abs(summary["rms_px"] - np.sqrt(
         np.mean(np.sum(bias**2, 1)))) < 1e-3
     assert result.sigma0_px < 0.1 * SETTINGS.sigma_px  # no systematic error left
+    # The truth's diameter_px are those of the scene's 20 mm discs, not of the 40 mm assumed.
+    assert abs(corr.measured_diameter_m - scene.config.targets.dot_diameter_m) < 0.001
+    assert "disc images measure 0.02" in corr.warning()
     truth_c = scene.params[0]
     assert abs(result.camera_params(scene.image_names[0])[0] - truth_c) < 2e-5
     # A target without a local plane has no normal: it is left as measured.
@@ -106,7 +109,7 @@ def test_bundle_recovers_disc_centres_from_centroids(room):
                              result.state.centre[result.layout.obs_image], 0.01)
     off_plane = np.arange(result.layout.n_points) % 3 == 0
     normals = TargetNormals(normals.normal, normals.from_plane & ~off_plane)
-    offsets, valid, _ = eccentricity_offsets(result, measured, d, normals)
+    offsets, valid, _, _ = eccentricity_offsets(result, measured, d, normals)
     left = np.isin(measured.ids, np.array(result.layout.point_ids)[off_plane])
     assert left.any() and not valid[left].any() and not offsets[left].any()
     assert valid[~left].all()
@@ -163,6 +166,11 @@ def test_correction_improves_rendered_centres(tmp_path):
     def rms(v):
         return float(np.sqrt(np.mean(np.sum(v**2, 1))))
 
+    # The detector's disc sizes confirm the configured diameter; a wrong one is a warning.
+    assert abs(corr.measured_diameter_m / 0.12 - 1) < 0.05 and corr.warning() is None
+    wrong = dataclasses.replace(corr, diameter_m=0.08)
+    assert "targets.dot_diameter_m is 0.08 m but the disc images measure 0.1" in wrong.warning()
+    assert wrong.warning() in results_json(result, wrong)["warnings"]
     # The correction from the adjusted geometry is the true eccentricity ...
     assert rms(corr.offsets_px - bias) < 0.1 * rms(bias)
     # ... and the detector's centres, corrected, come closer to the disc centres' images

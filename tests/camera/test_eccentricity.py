@@ -5,6 +5,7 @@ import pytest
 
 from pipeline.camera import MODEL_NAMES, Camera, parameter_vector, project, project_with_jacobians
 from pipeline.camera.eccentricity import (
+    disc_image_mm,
     eccentricity_mm,
     eccentricity_object_mm,
     mm_to_px_offset,
@@ -47,7 +48,7 @@ def brute_force_offset_mm(model, params, centre, normal, radius, n_radial=48, n_
     """Centroid of the disc's image by integrating over the disc itself: a dense polar grid of
     disc points (Gauss-Legendre in radius), each projected exactly and weighted by the image
     area it covers (|det| of the projection's Jacobian on the plane); minus the projected
-    centre. Independent of the rim polygon."""
+    centre, and the image's area. Independent of the rim polygon."""
     nodes, weights = np.polynomial.legendre.leggauss(n_radial)
     rho, w_rho = radius * (nodes + 1) / 2, radius * weights / 2
     theta = np.linspace(0.0, 2 * np.pi, n_angular, endpoint=False)
@@ -57,9 +58,9 @@ def brute_force_offset_mm(model, params, centre, normal, radius, n_radial=48, n_
     xy, ok, _, dq_dpoint = project_with_jacobians(model, points, params)
     assert ok.all()
     area = np.abs(np.linalg.det(dq_dpoint @ np.stack([a, b], -1)))
-    w = area * (rho * w_rho)[:, None]
+    w = area * (rho * w_rho)[:, None] * (2 * np.pi / n_angular)
     xy_c, _ = project(model, centre, params)
-    return (xy * w[..., None]).sum((0, 1)) / w.sum() - xy_c
+    return (xy * w[..., None]).sum((0, 1)) / w.sum() - xy_c, w.sum()
 
 
 @pytest.mark.parametrize("model", MODEL_NAMES)
@@ -68,9 +69,10 @@ def test_offset_matches_a_rasterised_disc(model):
     for alpha in INCIDENCES_DEG[model]:
         for azimuth, tilt in ((30.0, 0.0), (200.0, 50.0)):
             centre, normal = disc(alpha, azimuth, 1.0, tilt)
-            offset, valid = eccentricity_mm(model, centre, normal, 0.08, cam.params)
+            offset, area, valid = disc_image_mm(model, centre, normal, 0.08, cam.params)
             assert valid
-            reference = brute_force_offset_mm(model, cam.params, centre, normal, 0.08)
+            reference, ref_area = brute_force_offset_mm(model, cam.params, centre, normal, 0.08)
+            assert abs(area / ref_area - 1) < 1e-5
             error_px = np.hypot(*(offset - reference)) / PIXEL_MM
             size_px = np.hypot(*offset) / PIXEL_MM
             assert error_px < 1e-3 * size_px + 1e-5, (alpha, azimuth, tilt, offset, reference)

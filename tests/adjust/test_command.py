@@ -30,6 +30,8 @@ def test_adjust_writes_results_and_effective_config(tmp_path, capsys):
     assert spec <= set(out) and set(out["interior"]) == {"common", "per_image"}
     assert out["converged"] and out["mode"] == "bundle"
     assert 0.09 < out["sigma0_px"] < 0.11
+    # targets.eccentricity: auto corrected the observations of the bundle (20 mm discs).
+    assert out["eccentricity"]["n"] > 0.9 * out["n_image_points"]
     assert (tmp_path / "out" / "config.effective.yaml").exists()
     assert "sigma0" in capsys.readouterr().out
     assert main(["adjust", str(config), "--out", str(tmp_path / "other")]) == 0

@@ -14,10 +14,10 @@ import numpy as np
 
 from bench.bench_eccentricity import true_eccentricity_px
 from pipeline import config, io
+from pipeline.camera import nominal_camera
 from pipeline.detect.detector import detect
 from pipeline.detect.imageio import read_green
 from pipeline.match.identify import identify
-from pipeline.workflow.detect_command import nominal_camera
 
 ROOT = Path(__file__).resolve().parents[1]
 FULL = ROOT / "build" / "synth_full"

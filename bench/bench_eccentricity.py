@@ -22,7 +22,7 @@ from pipeline.adjust.eccentricity import adjust_with_eccentricity, eccentricity_
 from pipeline.adjust.target_planes import TargetNormals, facing_cameras
 from pipeline.camera import Camera, gon_to_rad
 from pipeline.camera.eccentricity import eccentricity_object_mm, mm_to_px_offset
-from pipeline.workflow.detect_command import detect_to_folder
+from pipeline.workflow.measure import detect_to_folder
 
 
 def _rms(v):

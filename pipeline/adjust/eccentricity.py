@@ -12,6 +12,7 @@ the square of the diameter, so the detector's disc sizes (`diameter_px`) are com
 the images of discs of the configured one, and a mismatch is a warning.
 """
 
+import dataclasses
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -151,11 +152,12 @@ def adjust_block(observations, reference, camera, settings, targets):
     return result, correction, corrected_observations(observations, correction.offsets_px)
 
 
-def results_json(result, correction):
-    """results.json of an adjustment with its `eccentricity` entry (SPEC section 3)."""
-    out = result.to_json()
-    if correction is not None:
-        out["eccentricity"] = correction.to_json()
-        if correction.warning():
-            out["warnings"].append(correction.warning())
-    return out
+def with_eccentricity(result, correction):
+    """The Results (pipeline.results) of an adjustment with its `eccentricity` entry and the
+    diameter warning (docs/conventions.md, results.json)."""
+    results = result.results()
+    if correction is None:
+        return results
+    warning = correction.warning()
+    return dataclasses.replace(results, eccentricity=correction.to_json(),
+                               warnings=results.warnings + ((warning,) if warning else ()))

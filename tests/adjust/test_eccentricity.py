@@ -12,15 +12,16 @@ from pipeline.adjust.eccentricity import (
     adjust_with_eccentricity,
     eccentricity_offsets,
     enabled,
-    results_json,
+    with_eccentricity,
 )
 from pipeline.adjust.target_planes import TargetNormals, target_normals
 from pipeline.camera.eccentricity import eccentricity_object_mm, mm_to_px_offset
 from pipeline.errors import ConfigError
+from pipeline.results import Results
 from pipeline.synth import build_scene, synth_config, truth_observations
 from pipeline.synth.block import render_image, write_truth
 from pipeline.synth.sensor import image_path, write_image
-from pipeline.workflow.detect_command import detect_to_folder
+from pipeline.workflow.measure import detect_to_folder
 
 SETTINGS = config.AdjustmentConfig()
 ROOM = {"camera": {"width_px": 4500, "height_px": 3000, "pixel_size_mm": 0.008}}
@@ -95,7 +96,9 @@ def test_bundle_recovers_disc_centres_from_centroids(room):
     assert corr.corrected.all() and corr.rounds >= 1 and corr.change_px < 1e-3
     assert np.abs(corr.offsets_px - bias).max() < 2e-3
     assert np.sqrt(np.mean((corr.offsets_px - bias) ** 2)) < 2e-4
-    summary = results_json(result, corr)["eccentricity"]
+    written = with_eccentricity(result, corr).to_json()
+    assert Results.from_json(written).eccentricity == written["eccentricity"]  # read back
+    summary = written["eccentricity"]
     assert summary["n"] == len(exact) and abs(summary["rms_px"] - np.sqrt(
         np.mean(np.sum(bias**2, 1)))) < 1e-3
     assert result.sigma0_px < 0.1 * SETTINGS.sigma_px  # no systematic error left
@@ -123,7 +126,8 @@ def test_off_and_resection_leave_the_observations(room):
     scene, exact = room
     result, corr, used = adjust_block(exact, _reference(scene), _camera_cfg(scene), SETTINGS,
                                       dataclasses.replace(targets, eccentricity="off"))
-    assert corr is None and used is exact and "eccentricity" not in results_json(result, corr)
+    assert corr is None and used is exact
+    assert "eccentricity" not in with_eccentricity(result, corr).to_json()
 
 
 def test_config_key_is_checked(tmp_path):
@@ -170,7 +174,7 @@ def test_correction_improves_rendered_centres(tmp_path):
     assert abs(corr.measured_diameter_m / 0.12 - 1) < 0.05 and corr.warning() is None
     wrong = dataclasses.replace(corr, diameter_m=0.08)
     assert "targets.dot_diameter_m is 0.08 m but the disc images measure 0.1" in wrong.warning()
-    assert wrong.warning() in results_json(result, wrong)["warnings"]
+    assert wrong.warning() in with_eccentricity(result, wrong).to_json()["warnings"]
     # The correction from the adjusted geometry is the true eccentricity ...
     assert rms(corr.offsets_px - bias) < 0.1 * rms(bias)
     # ... and the detector's centres, corrected, come closer to the disc centres' images

@@ -10,14 +10,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.camera import angles_from_matrix, incidence_angle, parameter_vector, rotation_matrix
+from pipeline.camera import (
+    PAPER_LENS,
+    angles_from_matrix,
+    incidence_angle,
+    parameter_vector,
+    rotation_matrix,
+)
 from pipeline.config import CameraConfig
 from pipeline.io import Observations, Reference
 from pipeline.orient.geometry import camera_points, project_px
 
-# The paper's equisolid resection (SPEC section 2) plus small decentering and affinity terms.
-TRUTH_PARAMS = parameter_vector(c=7.9983, x0=-0.1411, y0=-0.0214, A1=0.146e-4, A2=1.845e-6,
-                                A3=-5.075e-9, B1=2.0e-5, B2=-1.5e-5, C1=1.0e-4, C2=-5.0e-5)
+# The paper's equisolid resection plus small decentering and affinity terms.
+TRUTH_PARAMS = parameter_vector(PAPER_LENS, B1=2.0e-5, B2=-1.5e-5, C1=1.0e-4, C2=-5.0e-5)
 SENSOR = (4500, 3000, 0.008)
 
 
@@ -73,15 +78,16 @@ def _observe(rng, points, exteriors, params, camera, noise_px, min_rays, max_inc
 
 
 def make_block(rng, points, exteriors, params, camera, noise_px=0.0, min_rays=2,
-               roles=None, sigma_m=None, max_incidence_deg=95.0):
+               roles=None, sigma_m=None, max_incidence_deg=95.0, names=None, ids=None):
     """A Block from truth arrays: observations of every point imaged on the sensor within
-    max_incidence_deg of the axis (the paper's Nikkor 8 mm sees 180 degrees plus a little)."""
+    max_incidence_deg of the axis (the paper's Nikkor 8 mm sees 180 degrees plus a little).
+    Images are img00, img01 ... and points P0, P1 ... unless `names` and `ids` say otherwise."""
     n_img = len(exteriors)
     params = np.broadcast_to(params, (n_img, 10)).copy()
     img, pt, uv = _observe(rng, points, exteriors, params, camera, noise_px, min_rays,
                            max_incidence_deg)
-    names = tuple(f"img{i:02d}" for i in range(n_img))
-    ids = tuple(f"P{i}" for i in range(len(points)))
+    names = tuple(names or (f"img{i:02d}" for i in range(n_img)))
+    ids = tuple(ids or (f"P{i}" for i in range(len(points))))
     obs = Observations(tuple(names[i] for i in img), tuple(ids[i] for i in pt), uv,
                        np.full((len(img), 2), np.nan), {})
     sigma = np.full((len(points), 3), np.nan) if sigma_m is None else sigma_m

@@ -1,7 +1,6 @@
 """`fisheye detect` on a small synthetic block (pipeline.synth) against its truth: ids, centres,
 guided measurement, a bad image in the batch, parallel processes."""
 
-import argparse
 import csv
 import shutil
 
@@ -10,11 +9,11 @@ import pytest
 import yaml
 
 from pipeline import io
+from pipeline.cli import main as cli_main
 from pipeline.synth.block import render_image, write_truth
 from pipeline.synth.config import synth_config
 from pipeline.synth.scene import build_scene
 from pipeline.synth.sensor import image_path, write_image
-from pipeline.workflow import detect_command as command
 
 # A third of the paper's resolution with discs of 35 mm: target images of 3-12 px like the
 # full-size block's, in a ninth of the pixels.
@@ -46,7 +45,7 @@ def run(config_path, out, **overrides):
     cfg_path = out / "run.yaml"
     out.mkdir(parents=True, exist_ok=True)
     cfg_path.write_text(yaml.safe_dump(data))
-    return command.main(argparse.Namespace(config=str(cfg_path), out=str(out / "det")))
+    return cli_main(["detect", str(cfg_path), "--out", str(out / "det")])
 
 
 def compare(obs, truth):

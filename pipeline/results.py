@@ -126,7 +126,8 @@ class ResidualTable:
 
 
 # Keys of results.json in the order they are written. Optional: max_incidence_deg (the
-# calibrated field; exports fall back to the adjusted points without it) and check_points.
+# calibrated field; exports fall back to the adjusted points without it), check_points and
+# eccentricity (the corrections applied, pipeline.adjust.eccentricity).
 SCALARS = ("model", "mode", "interior_mode", "converged", "iterations", "sigma0_px",
            "n_observations", "n_unknowns", "redundancy")
 TAIL = ("datum", "residuals", "n_image_points", "max_incidence_deg", "sigma_px_apriori",
@@ -163,6 +164,7 @@ class Results:
     variance_factor: float
     warnings: tuple
     check_points: dict | None = None
+    eccentricity: dict | None = None  # {"rms_px", "max_px", "n", ...} of the corrections
     survey: dict = field(default_factory=dict)  # SURVEY keys present (run without a survey)
     residual_table: ResidualTable | None = field(default=None, compare=False, repr=False)
 
@@ -185,6 +187,8 @@ class Results:
         out["residuals"], out["warnings"] = dict(self.residuals), list(self.warnings)
         if self.check_points is not None:
             out["check_points"] = self.check_points
+        if self.eccentricity is not None:
+            out["eccentricity"] = self.eccentricity
         out.update(self.survey)
         return out
 
@@ -213,6 +217,7 @@ class Results:
             camera=Sensor.from_json(_mapping(data, "camera", where), f"{where}: camera"),
             parameters_estimated=tuple(_list(data, "parameters_estimated", where)),
             check_points=data.get("check_points"),  # optional: only with check points
+            eccentricity=data.get("eccentricity"),  # optional: only when corrected
             survey={k: data[k] for k in SURVEY if k in data},
         )
 

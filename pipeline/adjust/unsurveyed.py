@@ -14,8 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.adjust import eccentricity
 from pipeline.adjust.engine import adjust
-from pipeline.adjust.scale import apply_scale
+from pipeline.adjust.scale import apply_scale, scale_factor
 from pipeline.camera import Camera
 from pipeline.errors import InputError
 from pipeline.io import Observations, Reference
@@ -32,7 +33,8 @@ class Unsurveyed:
     points: Reference      # points.csv
     result: object         # the AdjustmentResult (in the bootstrap's unit)
     bootstrap: object      # the pipeline.orient.bootstrap.Bootstrap
-    observations: object   # the observations adjusted: the input plus matched uncoded discs
+    observations: object   # the input plus the matched uncoded discs (observations.csv)
+    adjusted: object       # those observations as adjusted (eccentricity-corrected if it was)
 
 
 def _check_settings(settings):
@@ -108,26 +110,46 @@ def _match_uncoded(result, observations, unidentified, camera_cfg, gate_px):
     return (merged, start), summary
 
 
+def _scaled(reference, factor):
+    return Reference(reference.ids, reference.xyz_m * factor, reference.sigma_m, reference.roles)
+
+
 def adjust_unsurveyed(observations, camera_cfg, settings, distances=None, rng=None,
-                      unidentified=None, match_gate=4.0):
+                      unidentified=None, match_gate=4.0, targets=None):
     """Unsurveyed result of io.Observations with the nominal config.CameraConfig `camera_cfg`,
     config.AdjustmentConfig `settings` and optional io.Distances. `unidentified` (observations
     form, provisional ids) are discs without id: after the coded block is adjusted they are
     matched over its oriented images with a gate of match_gate x the residual RMS (floored),
-    and the block adjusted again with them."""
+    and the block adjusted again with them. With config.TargetsConfig `targets` the final
+    adjustment corrects the eccentricity of the discs (pipeline.adjust.eccentricity); that
+    needs the scale, so only with distances (the block is then adjusted in metres)."""
     _check_settings(settings)
     boot = bootstrap(observations, camera_cfg, rng=rng)
     camera = dataclasses.replace(camera_cfg, c_mm=boot.c_mm)
     result = adjust(observations, boot.reference, camera, settings)
-    uncoded = None
+    uncoded, start = None, boot.reference
     if unidentified is not None and len(unidentified):
         rms = float(np.sqrt(np.mean(np.sum(result.residuals_px**2, axis=1))))
         found, uncoded = _match_uncoded(result, observations, unidentified, camera_cfg,
                                         match_gate * max(rms, RMS_FLOOR_PX))
         if found is not None:
             observations, start = found
-            result = adjust(observations, start, camera, settings, initial=result)
-    typed = result.results()
+    correct = targets is not None and eccentricity.enabled(targets, settings)
+    warning = None
+    if correct and distances is None:
+        correct = False
+        warning = ("eccentricity not corrected: without input.distances the scale is "
+                   "arbitrary, and the correction needs the targets' size in the block's unit")
+    correction, adjusted = None, observations
+    if correct:  # in metres, so that targets.dot_diameter_m means what it says
+        factor = scale_factor(result.to_json(), distances)[0]
+        result, correction, adjusted = eccentricity.adjust_block(
+            observations, _scaled(start, factor), camera, settings, targets)
+    elif start is not boot.reference:
+        result = adjust(observations, start, camera, settings, initial=result)
+    typed = eccentricity.with_eccentricity(result, correction)
+    if warning:
+        typed = dataclasses.replace(typed, warnings=typed.warnings + (warning,))
     data = typed.to_json()
     # Check points against start values of our own making would compare nothing.
     data.pop("check_points", None)
@@ -140,4 +162,4 @@ def adjust_unsurveyed(observations, camera_cfg, settings, distances=None, rng=No
     # Back to the typed Results; the residuals (pixels) do not change under the scale.
     results = dataclasses.replace(Results.from_json(data, "unsurveyed results"),
                                   residual_table=typed.residual_table)
-    return Unsurveyed(results, points_table(data), result, boot, observations)
+    return Unsurveyed(results, points_table(data), result, boot, observations, adjusted)

@@ -30,7 +30,7 @@ def add_arguments(parser):
 
 
 def main(args):
-    from pipeline.adjust.engine import adjust
+    from pipeline.adjust.eccentricity import adjust_block, with_eccentricity
 
     cfg = config.load(args.config)
     out_dir = Path(args.out) if args.out else Path(cfg.output.dir)
@@ -43,15 +43,19 @@ def main(args):
     if reference is None:  # no survey: bootstrapped from the coded targets, points.csv
         from pipeline.adjust.unsurveyed import adjust_unsurveyed
 
-        outcome = adjust_unsurveyed(observations, cfg.camera, cfg.adjustment, distances)
+        outcome = adjust_unsurveyed(observations, cfg.camera, cfg.adjustment, distances,
+                                    targets=cfg.targets)
         result, typed = outcome.result, outcome.results
         io.write_reference(out_dir / "points.csv", outcome.points)
     else:
-        result = adjust(observations, reference, cfg.camera, cfg.adjustment)
-        typed = result.results()
+        result, correction, _ = adjust_block(observations, reference, cfg.camera,
+                                             cfg.adjustment, cfg.targets)
+        typed = with_eccentricity(result, correction)
     results.write(out_dir / "results.json", typed)
     config.dump(cfg, out_dir / "config.effective.yaml")
+    ecc = "" if typed.eccentricity is None else \
+        f", eccentricity RMS {typed.eccentricity['rms_px']:.4f} px corrected"
     print(f"adjust: {cfg.adjustment.mode} {cfg.camera.model}, sigma0 {result.sigma0_px:.4f} px, "
-          f"{len(result.outliers)} outliers removed, {len(result.warnings)} warnings -> "
+          f"{len(result.outliers)} outliers removed, {len(result.warnings)} warnings{ecc} -> "
           f"{out_dir / 'results.json'}")
     return 0

@@ -45,6 +45,15 @@ def adjust_results(observations, reference, camera_cfg, settings):
     return adjust(observations, reference, camera_cfg, settings).results()
 
 
+def adjust_run(observations, reference, cfg):
+    """(Results, the observations adjusted: eccentricity-corrected where it was)."""
+    from pipeline.adjust.eccentricity import adjust_block, with_eccentricity
+
+    result, correction, adjusted = adjust_block(observations, reference, cfg.camera,
+                                                cfg.adjustment, cfg.targets)
+    return with_eccentricity(result, correction), adjusted
+
+
 class _LogToFile:
     """Attach a run.log handler to the package logger for the duration of one run."""
 
@@ -111,14 +120,19 @@ def _run(cfg, out_dir, force, summary, compare):
              " (detection cached)" if measured.cached else "")
     if reference is None:  # no survey: bootstrap, free network, scale; writes points.csv
         outcome = stages.adjust_unsurveyed(obs, cfg, out_dir, measured.unidentified)
-        results, reference, obs = outcome.results, outcome.points, outcome.observations
+        results, reference = outcome.results, outcome.points
+        obs, adjusted_obs = outcome.observations, outcome.adjusted
         summary.observations = len(obs)
     else:
-        results = adjust_results(obs, reference, cfg.camera, cfg.adjustment)
+        results, adjusted_obs = adjust_run(obs, reference, cfg)
     results_file.write(out_dir / "results.json", results)
     summary.sigma0_px = results.sigma0_px
     log.info("adjustment: sigma0 %.4f px, %s", results.sigma0_px,
              "converged" if results.converged else "NOT converged")
+    if results.eccentricity:
+        ecc = results.eccentricity
+        log.info("eccentricity: %d corrections, RMS %.4f px, max %.4f px, %d more adjustments",
+                 ecc["n"], ecc["rms_px"], ecc["max_px"], ecc["rounds"])
     comparison_rows = comparison_results = None
     if compare:
         outcome = write_comparison(cfg, without_outliers(obs, results), reference, out_dir,
@@ -126,7 +140,7 @@ def _run(cfg, out_dir, force, summary, compare):
         comparison_rows = outcome.rows
         comparison_results = {m: r for (a, m, p), r in outcome.results.items()
                               if a == "bundle" and p == "+A"}
-    report = write_report(out_dir / "report.html", results, obs,
+    report = write_report(out_dir / "report.html", results, adjusted_obs,
                           comparison_rows=comparison_rows, comparison_results=comparison_results,
                           overlays=measured.overlays if cfg.report.overlays else (),
                           truth=io.read_json(cfg.input.truth) if cfg.input.truth else None,

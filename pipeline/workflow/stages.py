@@ -54,7 +54,8 @@ def adjust_unsurveyed(observations, cfg, out_dir, unidentified=None):
     from pipeline.adjust.unsurveyed import adjust_unsurveyed as solve
 
     outcome = solve(observations, cfg.camera, cfg.adjustment, read_distances(cfg, None),
-                    unidentified=unidentified, match_gate=cfg.targets.match_gate)
+                    unidentified=unidentified, match_gate=cfg.targets.match_gate,
+                    targets=cfg.targets)
     if outcome.observations is not observations:
         io.write_observations(Path(out_dir) / "observations.csv", outcome.observations)
     io.write_reference(Path(out_dir) / "points.csv", outcome.points)
@@ -81,7 +82,9 @@ def measure(cfg, out_dir, force=False, reference=None):
 
     images = measurement.list_images(cfg.input.images)
     files = [*images, *(p for p in (cfg.input.reference, cfg.input.approximate) if p)]
-    settings = {"camera": config.to_dict(cfg.camera), "targets": config.to_dict(cfg.targets)}
+    targets = config.to_dict(cfg.targets)
+    targets.pop("eccentricity")  # an adjustment setting: changing it keeps the detection
+    settings = {"camera": config.to_dict(cfg.camera), "targets": targets}
     cache = StageCache(out_dir / ".cache")
     key = stage_key("detect", settings, files)
     folder = None if force else cache.lookup("detect", key)

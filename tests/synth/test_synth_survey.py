@@ -55,6 +55,7 @@ def test_the_block_calibrates_from_coded_targets_and_tapes(unsurveyed_block, tmp
     run["input"] = {"observations": str(tmp_path / "observations.csv"),
                     "distances": str(out / "distances.csv")}
     run["adjustment"]["sigma_px"] = 0.05
+    run["targets"]["eccentricity"] = "off"  # the truth points are exact centre projections
     run["output"] = {"dir": str(tmp_path / "out")}
     (tmp_path / "run.yaml").write_text(yaml.safe_dump(run), encoding="utf-8")
     assert main(["adjust", str(tmp_path / "run.yaml")]) == 0

@@ -45,6 +45,23 @@ def test_run_without_reference_writes_points_and_arbitrary_scale(inputs):
     points = io.read_reference(folder / "free" / "points.csv")
     assert set(points.ids) == set(block.reference.ids) and set(points.roles) == {"tie"}
     assert (folder / "free" / "report.html").stat().st_size > 10000
+    # The eccentricity correction needs the targets' size in the block's unit: not without
+    # distances.
+    assert "eccentricity" not in res
+    assert any("eccentricity not corrected" in w for w in res["warnings"])
+
+
+def test_adjust_with_a_tape_corrects_eccentricity_in_metres(inputs):
+    folder, block = inputs
+    index = block.reference.index()
+    a, b = block.reference.xyz_m[index["P1"]], block.reference.xyz_m[index["P2"]]
+    tape = float(np.linalg.norm(a - b))
+    (folder / "tape.csv").write_text(f"id1,id2,distance_m\nP1,P2,{tape!r}\n", encoding="utf-8")
+    proc = fisheye("adjust", str(config(folder, "taped", distances="tape.csv")))
+    assert proc.returncode == 0, proc.stderr
+    res = io.read_json(folder / "taped" / "results.json")
+    assert res["scale"] == "distances" and res["eccentricity"]["n"] > 0
+    assert res["scale_factor"]["value"] == pytest.approx(1.0, abs=1e-3)  # adjusted in metres
 
 
 @pytest.mark.parametrize("body, message", [

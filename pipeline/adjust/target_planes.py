@@ -1,0 +1,102 @@
+"""Unit normals of flat targets from the point field and the cameras that see them.
+
+A target's normal is that of the local plane through it and its neighbours: of the planes
+through the target and two of its `PAIRED` nearest points, the one that most of its `VOTERS`
+nearest points lie on (within `tol_m`) and that has every observing camera in front of it (a
+flat target is seen from its front only), refitted to all its inliers. Candidates come from
+close by, votes from further: on a face of a room the face's plane collects the points of the
+face, while a plane that happens to pass near a few points of two faces collects no more.
+Accepted when at least four points lie on it and they spread in two directions (not a line).
+Elsewhere (an isolated target, a curved field) `normal` points from the target to the mean of
+its observing cameras' centres and `from_plane` is False: only an orientation, often tens of
+degrees off the target's plane (in the synthetic room a correction with it removes 1 % of the
+eccentricity: bench/results.md), so the correction leaves those targets as measured.
+Vectorised over points and candidate planes.
+"""
+
+from dataclasses import dataclass
+from itertools import combinations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+PAIRED = 10
+VOTERS = 24
+MIN_INLIERS = 4
+CHUNK = 2048  # targets per vectorised step
+
+
+@dataclass(frozen=True)
+class TargetNormals:
+    normal: np.ndarray    # (P, 3) unit, towards the observing cameras
+    from_plane: np.ndarray  # (P,) True: local plane of the field; False: facing the cameras
+
+    def counts(self):
+        return {"plane": int(self.from_plane.sum()), "none": int((~self.from_plane).sum())}
+
+
+def facing_cameras(points_m, obs_point, obs_centre_m):
+    """(P, 3) unit vectors from each point to the mean centre of the cameras observing it."""
+    points = np.asarray(points_m, float)
+    seen = np.zeros_like(points)
+    np.add.at(seen, obs_point, obs_centre_m)
+    count = np.bincount(obs_point, minlength=len(points))[:, None]
+    towards = seen / np.maximum(count, 1) - points
+    return towards / np.maximum(np.linalg.norm(towards, axis=1, keepdims=True), 1e-12)
+
+
+def target_normals(points_m, obs_point, obs_centre_m, tol_m, paired=PAIRED, voters=VOTERS):
+    """TargetNormals of points (P, 3) observed from camera centres obs_centre_m (n_obs, 3),
+    obs_point (n_obs,) indexing the points; see the module docstring."""
+    points = np.asarray(points_m, float)
+    obs_point = np.asarray(obs_point, int)
+    n = len(points)
+    k = min(voters, n - 1)
+    k_pair = min(paired, k)
+    towards = facing_cameras(points, obs_point, obs_centre_m)
+    if k < MIN_INLIERS:
+        return TargetNormals(towards, np.zeros(n, bool))
+
+    near = cKDTree(points).query(points, k + 1)[1][:, 1:]
+    pairs = np.array(list(combinations(range(k_pair), 2)))       # (M, 2)
+    camera_rel = obs_centre_m - points[obs_point]                # (n_obs, 3)
+    normal, good = towards.copy(), np.zeros(n, bool)
+    for s in range(0, n, CHUNK):  # bounded memory: CHUNK x M x k at a time
+        e = min(s + CHUNK, n)
+        seen = (obs_point >= s) & (obs_point < e)
+        normal[s:e], good[s:e] = _local_planes(points[near[s:e]] - points[s:e, None],
+                                               towards[s:e], pairs, obs_point[seen] - s,
+                                               camera_rel[seen], tol_m)
+    return TargetNormals(normal, good)
+
+
+def _local_planes(rel, towards, pairs, obs_point, camera_rel, tol_m):
+    """(normals (p, 3), accepted (p,)) of p targets from their neighbours' offsets rel
+    (p, k, 3), the pairs (M, 2) of neighbours that span candidate planes, and the cameras
+    observing them (obs_point into the p targets, camera_rel = centre - target)."""
+    n = len(rel)
+    cross = np.cross(rel[:, pairs[:, 0]], rel[:, pairs[:, 1]])   # (p, M, 3)
+    size = np.linalg.norm(cross, axis=-1)
+    spans = np.linalg.norm(rel[:, pairs[:, 0]], axis=-1) * np.linalg.norm(rel[:, pairs[:, 1]],
+                                                                         axis=-1)
+    proper = size > 0.2 * spans  # the two neighbours are not in line with the target
+    normals = cross / np.maximum(size, 1e-300)[..., None]
+    normals *= np.where(np.einsum("pmk,pk->pm", normals, towards) < 0, -1.0, 1.0)[..., None]
+    inlier = np.abs(np.einsum("pmk,pjk->pmj", normals, rel)) < tol_m        # (p, M, k)
+    # A flat target is seen from its front only: every observing camera in front of the plane.
+    in_front = np.ones(proper.shape, bool)
+    np.logical_and.at(in_front, obs_point,
+                      np.einsum("omk,ok->om", normals[obs_point], camera_rel) > 0)
+    score = np.where(proper & in_front, inlier.sum(-1), -1)
+    best = np.argmax(score, axis=1)
+    chosen = inlier[np.arange(n), best]                          # (p, k)
+
+    # Refit: the plane through the target (it lies on it) and its inliers, least squares.
+    w = chosen[..., None].astype(float)
+    scatter = np.einsum("pjk,pjl->pkl", rel * w, rel)
+    eigval, eigvec = np.linalg.eigh(scatter)
+    refit = eigvec[..., 0]
+    refit *= np.where(np.einsum("pk,pk->p", refit, towards) < 0, -1.0, 1.0)[:, None]
+    spread = eigval[:, 1] > (2.0 * tol_m) ** 2  # inliers span two directions, not one line
+    good = (score[np.arange(n), best] >= MIN_INLIERS) & spread
+    return np.where(good[:, None], refit, towards), good

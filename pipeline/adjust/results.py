@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pipeline.adjust.covariance_json import covariance_json
 from pipeline.adjust.statistics import (
     check_point_differences,
     correlations,
@@ -246,6 +247,8 @@ class AdjustmentResult:
             "sigma_px_apriori": float(settings.sigma_px),
             "variance_factor": float(self.cov.variance_factor),
             "warnings": list(self.warnings),
+            "covariance": covariance_json(layout, self.state.rotation, self.cov.m,
+                                          self.cov.variance_factor),
         }
         checks = self._check_points()
         if checks is not None:

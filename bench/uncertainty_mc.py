@@ -1,0 +1,75 @@
+"""Monte Carlo check of the projection uncertainty (docs/uncertainty.md): one synthetic room
+block adjusted under many noise seeds; the spread of the projection of fixed camera-frame rays
+against the first-order prediction. Shared by bench_uncertainty and tests/quality."""
+
+import dataclasses
+
+import numpy as np
+
+from pipeline.adjust import adjust
+from pipeline.adjust.covariance_json import covariance_json
+from pipeline.adjust.simulate import TRUTH_PARAMS, box_points, make_block, room_exteriors
+from pipeline.camera import Camera, parameter_vector
+from pipeline.config import AdjustmentConfig, CameraConfig
+from pipeline.quality.grid import pixel_grid
+from pipeline.quality.uncertainty import projection_covariance, read_covariance
+
+SENSOR = (4500, 3000, 0.008)
+# Principal distances that put the 190-degree field on the 3000-px sensor height.
+C_MM = {"equisolid": 7.9983, "stereographic": 5.3, "equidistant": 7.9983}
+
+
+def truth_params(model):
+    return TRUTH_PARAMS.copy() if model == "equisolid" else \
+        TRUTH_PARAMS + parameter_vector(c=C_MM[model] - TRUTH_PARAMS[0])
+
+
+def block(model, field_deg, rng, noise_px=0.0, n_points=140, n_images=None, exteriors=None):
+    """The room block (pipeline.adjust.simulate) observed up to field_deg / 2 incidence."""
+    size = (4.0, 5.0, 3.0)
+    camera = CameraConfig(*SENSOR[:2], SENSOR[2], model, round(C_MM[model]))
+    points = box_points(np.random.default_rng(0), n_points, size)
+    ext = room_exteriors(size)[:n_images] if exteriors is None else exteriors
+    return make_block(rng, points, ext, truth_params(model), camera, noise_px,
+                      max_incidence_deg=field_deg / 2)
+
+
+def test_rays(model, n=25, min_radius_px=30.0, max_incidence_deg=85.0):
+    """Rays of grid pixels from min_radius_px off the principal point to max_incidence_deg."""
+    camera = Camera(model, *SENSOR, truth_params(model))
+    grid = pixel_grid(camera, n, max_incidence_deg)
+    centre = camera.mm_to_px(camera.params[1:3])
+    far = np.linalg.norm(grid.uv - centre, axis=-1) >= min_radius_px
+    return camera, grid.uv[far], grid.rays[far]
+
+
+@dataclasses.dataclass(frozen=True)
+class MonteCarlo:
+    uv: np.ndarray             # (M, 2) grid pixels (truth camera)
+    incidence_deg: np.ndarray  # (M,)
+    spread_px: np.ndarray      # (M,) sqrt(trace) of the sample covariance over the seeds
+    predicted_px: np.ndarray   # (M,) sqrt(trace) of the mean predicted covariance
+
+    @property
+    def ratio(self):
+        return self.spread_px / self.predicted_px
+
+
+def monte_carlo(model, field_deg, seeds=50, noise_px=0.1, n=25, n_points=140):
+    """Adjust `seeds` noisy copies of one block; project the fixed rays with each solution."""
+    truth, uv, rays = test_rays(model, n)
+    settings = AdjustmentConfig(sigma_px=noise_px, outlier_rejection=False)
+    projections, predicted = [], []
+    for seed in range(seeds):
+        b = block(model, field_deg, np.random.default_rng(1000 + seed), noise_px, n_points)
+        result = adjust(b.observations, b.reference, b.camera, settings)
+        camera = dataclasses.replace(truth, params=result.camera_params(b.image_names[0]))
+        cov = read_covariance({"covariance": covariance_json(
+            result.layout, result.state.rotation, result.cov.m, result.cov.variance_factor)})
+        projections.append(camera.project_px(rays)[0])
+        predicted.append(projection_covariance(camera, cov, rays))
+    q = np.array(projections)
+    spread = np.sqrt(q.var(axis=0, ddof=1).sum(-1))
+    predicted_px = np.sqrt(np.einsum("...ii->...", np.mean(predicted, axis=0)))
+    alpha = np.degrees(np.arccos(np.clip(-rays[:, 2], -1, 1)))
+    return MonteCarlo(uv, alpha, spread, predicted_px)

@@ -55,6 +55,29 @@ def _targets_args(parser):
     add_targets_options(parser)
 
 
+def _grid_args(parser):
+    parser.add_argument("--out", metavar="DIR", help="output folder (default: beside RESULTS)")
+    parser.add_argument("--grid", type=int, default=50, metavar="N",
+                        help="N x N pixel grid over the sensor [50]")
+    parser.add_argument("--max-incidence-deg", type=float, metavar="DEG",
+                        help="field of the map (default: the calibrated field + 10 deg)")
+
+
+def _uncertainty_args(parser):
+    parser.add_argument("results", metavar="RESULTS.json")
+    parser.add_argument("--distance", type=float, metavar="M",
+                        help="a point at M metres, moved also by the pose covariance "
+                             "(default: at infinity, camera parameters only)")
+    _grid_args(parser)
+
+
+def _diff_args(parser):
+    parser.add_argument("results_a", metavar="RESULTS_A.json",
+                        help="results.json, camera file or an export (docs/uncertainty.md)")
+    parser.add_argument("results_b", metavar="RESULTS_B.json")
+    _grid_args(parser)
+
+
 # name: (implementation "module:function", help, argument builder)
 COMMANDS = {
     "run": ("pipeline.workflow.run_command:main",
@@ -73,6 +96,10 @@ COMMANDS = {
                "opencv-fisheye, opencv, colmap, json", _export_args),
     "targets": ("pipeline.use.targets_command:main",
                 "printable target sheets (PDF, PNG)", _targets_args),
+    "uncertainty": ("pipeline.use.uncertainty_command:main", "projection uncertainty map",
+                    _uncertainty_args),
+    "diff": ("pipeline.use.diff_command:main", "difference of two calibrations",
+             _diff_args),
 }
 
 

@@ -9,7 +9,7 @@ import numpy as np
 from pipeline.adjust import adjust
 from pipeline.adjust.covariance_json import covariance_json
 from pipeline.adjust.simulate import TRUTH_PARAMS, box_points, make_block, room_exteriors
-from pipeline.camera import Camera, parameter_vector
+from pipeline.camera import Camera, parameter_vector, rotation_matrix
 from pipeline.config import AdjustmentConfig, CameraConfig
 from pipeline.quality.grid import pixel_grid
 from pipeline.quality.uncertainty import projection_covariance, read_covariance
@@ -73,3 +73,27 @@ def monte_carlo(model, field_deg, seeds=50, noise_px=0.1, n=25, n_points=140):
     predicted_px = np.sqrt(np.einsum("...ii->...", np.mean(predicted, axis=0)))
     alpha = np.degrees(np.arccos(np.clip(-rays[:, 2], -1, 1)))
     return MonteCarlo(uv, alpha, spread, predicted_px)
+
+
+def pose_rotation(cameras_a, cameras_b):
+    """Rotation camera A frame -> camera B frame from two adjustments of one block: the
+    chordal mean over the images of R_B,i^T R_A,i (independent of `fisheye diff`'s fit)."""
+    total = sum(rotation_matrix(cameras_b.exterior[n][3:]).T
+                @ rotation_matrix(cameras_a.exterior[n][3:]) for n in cameras_a.exterior)
+    u, _, vt = np.linalg.svd(total)
+    return u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
+
+
+def direct_ray_grid_rms(camera_a, camera_b, rotation, field_deg, step_deg=1.0):
+    """RMS pixel difference of a polar ray grid (regular in incidence and azimuth, weighted by
+    incidence ~ the pixel area a ray stands for) projected by A and, turned, by B."""
+    alpha, azimuth = np.meshgrid(np.radians(np.arange(0.0, field_deg + 1e-9, step_deg)),
+                                 np.radians(np.arange(0.0, 360.0, step_deg)))
+    rays = np.stack([np.sin(alpha) * np.cos(azimuth), np.sin(alpha) * np.sin(azimuth),
+                     -np.cos(alpha)], axis=-1).reshape(-1, 3)
+    qa, ok_a = camera_a.project_px(rays)
+    qb, ok_b = camera_b.project_px(rays @ rotation.T)
+    ok = ok_a & ok_b
+    w = alpha.ravel()[ok]
+    d2 = np.sum((qa[ok] - qb[ok]) ** 2, axis=-1)
+    return float(np.sqrt(np.sum(w * d2) / np.sum(w)))

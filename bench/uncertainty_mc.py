@@ -9,7 +9,7 @@ import numpy as np
 from pipeline.adjust import adjust
 from pipeline.adjust.covariance_json import covariance_json
 from pipeline.adjust.simulate import TRUTH_PARAMS, box_points, make_block, room_exteriors
-from pipeline.camera import Camera, parameter_vector, rotation_matrix
+from pipeline.camera import Camera, angles_from_matrix, parameter_vector, rotation_matrix
 from pipeline.config import AdjustmentConfig, CameraConfig
 from pipeline.quality.grid import pixel_grid
 from pipeline.quality.uncertainty import projection_covariance, read_covariance
@@ -47,8 +47,23 @@ def test_rays(model, n=25, min_radius_px=30.0, max_incidence_deg=85.0):
 class MonteCarlo:
     uv: np.ndarray             # (M, 2) grid pixels (truth camera)
     incidence_deg: np.ndarray  # (M,)
-    spread_px: np.ndarray      # (M,) sqrt(trace) of the sample covariance over the seeds
-    predicted_px: np.ndarray   # (M,) sqrt(trace) of the mean predicted covariance
+    projections: np.ndarray    # (seeds, M, 2) each solution's projection of the fixed rays
+    predicted: np.ndarray      # (seeds, M, 2, 2) each solution's predicted covariance
+
+    def first(self, seeds):
+        """The same Monte Carlo over its first `seeds` seeds only."""
+        return dataclasses.replace(self, projections=self.projections[:seeds],
+                                   predicted=self.predicted[:seeds])
+
+    @property
+    def spread_px(self):
+        """(M,) sqrt(trace) of the sample covariance of the projections over the seeds."""
+        return np.sqrt(self.projections.var(axis=0, ddof=1).sum(-1))
+
+    @property
+    def predicted_px(self):
+        """(M,) sqrt(trace) of the mean predicted covariance."""
+        return np.sqrt(np.einsum("...ii->...", self.predicted.mean(axis=0)))
 
     @property
     def ratio(self):
@@ -68,11 +83,8 @@ def monte_carlo(model, field_deg, seeds=50, noise_px=0.1, n=25, n_points=140):
             result.layout, result.state.rotation, result.cov.m, result.cov.variance_factor)})
         projections.append(camera.project_px(rays)[0])
         predicted.append(projection_covariance(camera, cov, rays))
-    q = np.array(projections)
-    spread = np.sqrt(q.var(axis=0, ddof=1).sum(-1))
-    predicted_px = np.sqrt(np.einsum("...ii->...", np.mean(predicted, axis=0)))
     alpha = np.degrees(np.arccos(np.clip(-rays[:, 2], -1, 1)))
-    return MonteCarlo(uv, alpha, spread, predicted_px)
+    return MonteCarlo(uv, alpha, np.array(projections), np.array(predicted))
 
 
 def pose_rotation(cameras_a, cameras_b):
@@ -97,3 +109,26 @@ def direct_ray_grid_rms(camera_a, camera_b, rotation, field_deg, step_deg=1.0):
     w = alpha.ravel()[ok]
     d2 = np.sum((qa[ok] - qb[ok]) ** 2, axis=-1)
     return float(np.sqrt(np.sum(w * d2) / np.sum(w)))
+
+
+def wall_block(rng, edge_images, noise_px=0.1, model="equisolid"):
+    """A target field on one wall (X = 0) photographed face-on from six stations (targets up
+    to ~60 deg off the axis), plus, with edge_images, four stations turned away from the wall
+    so its targets fall near the edge of the field (70-95 deg): the planning case of
+    docs/uncertainty.md."""
+    y, z = np.meshgrid(np.linspace(0.3, 4.7, 15), np.linspace(0.3, 2.7, 9))
+    points = np.stack([np.zeros(y.size), y.ravel(), z.ravel()], axis=-1)
+    points += rng.normal(0.0, 0.01, points.shape) * [0.0, 1.0, 1.0]
+    face = [((-1, 0, 0), (1.8, 2.5, 1.5), 0.0), ((-1, 0.3, 0), (2.2, 1.5, 1.3), 1.2),
+            ((-1, -0.3, 0.1), (2.0, 3.5, 1.6), -0.8), ((-1, 0, -0.3), (2.5, 2.0, 2.0), 2.5),
+            ((-1, 0.1, 0.3), (1.6, 3.0, 1.0), -2.0), ((-1, -0.2, -0.2), (2.4, 2.8, 1.8), 0.5)]
+    edge = [((0, 1, 0), (1.0, 0.5, 1.5), 0.3), ((0, -1, 0), (1.0, 4.5, 1.5), -0.6),
+            ((0.3, 0, 1), (0.9, 2.5, 0.4), 1.0), ((0.3, 0, -1), (0.9, 2.5, 2.6), 2.0)]
+    from pipeline.adjust.simulate import look_rotation
+
+    setups = face + (edge if edge_images else [])
+    ext = np.array([np.concatenate([np.array(c, float), angles_from_matrix(
+        look_rotation(d, roll_rad=roll))]) for d, c, roll in setups])
+    camera = CameraConfig(*SENSOR[:2], SENSOR[2], model, round(C_MM[model]))
+    return make_block(rng, points, ext, truth_params(model), camera, noise_px,
+                      max_incidence_deg=95.0)

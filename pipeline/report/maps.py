@@ -5,15 +5,25 @@ they draw whatever pipeline.quality computed; observed points show where the cal
 data and where the map extrapolates.
 """
 
-import matplotlib
+import io
+from pathlib import Path
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
+
+# matplotlib's object API without pyplot: a command that draws one map starts faster.
+
+
+def _subplots(width_px, height_px):
+    fig = Figure(figsize=(7.5, 7.5 * height_px / width_px + 0.8))
+    FigureCanvasAgg(fig)
+    return fig, fig.add_subplot()
 
 
 def _frame(ax, width_px, height_px, title):
-    ax.add_patch(plt.Rectangle((-0.5, -0.5), width_px, height_px, fill=False, lw=0.8))
+    ax.add_patch(Rectangle((-0.5, -0.5), width_px, height_px, fill=False, lw=0.8))
     ax.set_xlim(-0.02 * width_px, 1.02 * width_px)
     ax.set_ylim(1.02 * height_px, -0.02 * height_px)  # v down, as in the image
     ax.set_aspect("equal")
@@ -31,7 +41,7 @@ def _levels(values):
 
 def uncertainty_figure(u, v, std_px, width_px, height_px, observed_uv=None, title=""):
     """Filled contours of std_px (n_v, n_u), values above the 99th percentile in the top band."""
-    fig, ax = plt.subplots(figsize=(7.5, 7.5 * height_px / width_px + 0.8))
+    fig, ax = _subplots(width_px, height_px)
     levels = _levels(std_px)
     filled = ax.contourf(u, v, np.clip(std_px, None, levels[-1]), levels=levels,
                          cmap="viridis", extend="max")
@@ -49,7 +59,7 @@ def uncertainty_figure(u, v, std_px, width_px, height_px, observed_uv=None, titl
 
 def diff_figure(u, v, diff_px, width_px, height_px, title=""):
     """Heat map of diff_px (n_v, n_u) in px."""
-    fig, ax = plt.subplots(figsize=(7.5, 7.5 * height_px / width_px + 0.8))
+    fig, ax = _subplots(width_px, height_px)
     du, dv = (u[1] - u[0]) / 2 if len(u) > 1 else 0.5, (v[1] - v[0]) / 2 if len(v) > 1 else 0.5
     finite = diff_px[np.isfinite(diff_px)]
     image = ax.imshow(diff_px, extent=(u[0] - du, u[-1] + du, v[-1] + dv, v[0] - dv),
@@ -62,12 +72,14 @@ def diff_figure(u, v, diff_px, width_px, height_px, title=""):
     return fig
 
 
+def to_png(fig, dpi=110):
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=dpi)
+    return buffer.getvalue()
+
+
 def save_png(fig, path, dpi=110):
-    """Write the figure as PNG through a temporary file (no half image on failure); closes it."""
-    from pathlib import Path
-
-    from pipeline.report.figures import to_png
-
+    """Write the figure as PNG through a temporary file (no half image on failure)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")

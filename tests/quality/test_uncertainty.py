@@ -13,7 +13,8 @@ from pipeline.quality.uncertainty import uncertainty_map
 
 
 def test_monte_carlo_spread_matches_prediction():
-    # 24 seeds of a small block: the spread of a sample std is ~10 %, so 0.7-1.4 is ~3 sigma.
+    # 24 fixed seeds of a small block: a 24-sample std scatters by ~15 %, so 0.7-1.4 is
+    # ~2.5 sigma; the bench runs the 50-seed check of the issue (bench/results.md).
     mc = monte_carlo("stereographic", 190, seeds=24, n=9, n_points=90)
     assert len(mc.ratio) > 20 and mc.incidence_deg.max() > 70
     assert 0.7 < mc.ratio.min() and mc.ratio.max() < 1.4

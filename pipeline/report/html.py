@@ -9,7 +9,7 @@ import numpy as np
 
 from pipeline.camera import EXTERIOR_NAMES, pixel_to_image_mm
 from pipeline.io import atomic_write
-from pipeline.report import figures, tables
+from pipeline.report import figures, maps, tables
 from pipeline.report.residuals import compute_residuals
 from pipeline.report.results_view import camera_params
 
@@ -83,13 +83,35 @@ def observed_radius_mm(results, residuals):
     return float(np.hypot(*(xy - camera_params(results)[1:3]).T).max())
 
 
+def _quality_maps(info, residuals, uncertainty, diff_maps):
+    """Figures of pipeline.quality's maps (docs/uncertainty.md), computed by the caller."""
+    parts = []
+    if uncertainty is not None:
+        grid = uncertainty.grid
+        parts.append(_figure(maps.uncertainty_figure(
+            grid.u, grid.v, grid.image(uncertainty.std_px), info["width_px"], info["height_px"],
+            residuals.uv_px, f"median {np.median(uncertainty.std_px):.3g} px, max "
+            f"{uncertainty.std_px.max():.3g} px up to {uncertainty.field_deg:.0f} deg"),
+            "Projection uncertainty: std of the projection of the ray behind each pixel, "
+            "at infinity (fisheye uncertainty); red: observed points"))
+    for label, dmap in diff_maps:
+        grid = dmap.grid
+        parts.append(_figure(maps.diff_figure(
+            grid.u, grid.v, grid.image(dmap.diff_px), info["width_px"], info["height_px"],
+            f"{label}: RMS {dmap.rms_px:.3g} px, max {dmap.max_px:.3g} px"),
+            f"Projection difference {label} (fisheye diff, bundle +A)"))
+    return parts
+
+
 def build_report(results, observations, comparison_rows=None, comparison_results=None,
-                 overlays=(), truth=None, title="Fisheye calibration report"):
+                 overlays=(), truth=None, title="Fisheye calibration report",
+                 uncertainty=None, diff_maps=()):
     """The report as an HTML string.
 
     comparison_rows: SPEC comparison rows (fisheye compare); comparison_results: {model:
     results dict} used for the distortion curves; overlays: detection overlay image paths;
-    truth: a synthetic block's truth/camera.json dict, compared with the estimates.
+    truth: a synthetic block's truth/camera.json dict, compared with the estimates;
+    uncertainty: the run's UncertaintyMap; diff_maps: [(label, DiffMap)] of the comparison.
     """
     info = results["camera"]
     residuals = compute_residuals(results, observations)
@@ -136,6 +158,7 @@ def build_report(results, observations, comparison_rows=None, comparison_results
     parts.append(_figure(figures.residuals_against_angles(residuals),
                          f"Residuals against incidence angle and azimuth "
                          f"(RMS {residuals.rms_px():.3f} px)"))
+    parts += _quality_maps(info, residuals, uncertainty, diff_maps)
     for image in results["images"]:
         parts.append(_figure(figures.residual_vectors(residuals, image, info["width_px"],
                                                       info["height_px"]),

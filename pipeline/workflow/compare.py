@@ -40,6 +40,7 @@ ADJUSTMENTS = {  # name: (mode, interior)
 class CompareOutcome:
     rows: list            # SPEC comparison.csv rows as dicts
     results: dict         # {(adjustment, model, parameter_set): results dict} of converged runs
+    diff_maps: dict = dataclasses.field(default_factory=dict)  # same keys: DiffMap from the best
 
 
 def _row(adjustment, model, pset, results):

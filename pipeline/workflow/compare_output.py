@@ -5,6 +5,7 @@ import sys
 from pipeline import io
 from pipeline.report.tables import COMPARISON_COLUMNS, comparison_markdown
 from pipeline.workflow.compare import run_comparison
+from pipeline.workflow.compare_diff import DIFF_COLUMNS, add_projection_differences, diff_markdown
 
 
 def write_comparison(cfg, observations, reference, out_dir, adjust, stream=sys.stdout):
@@ -12,11 +13,13 @@ def write_comparison(cfg, observations, reference, out_dir, adjust, stream=sys.s
         observations, reference, cfg.camera, cfg.adjustment, adjust,
         models=cfg.compare.models, adjustments=cfg.compare.adjustments,
         resection_image=cfg.compare.resection_image)
-    io.write_csv(out_dir / "comparison.csv", COMPARISON_COLUMNS,
-                 ([row[c] for c in COMPARISON_COLUMNS] for row in outcome.rows))
+    outcome.diff_maps.update(add_projection_differences(outcome.rows, outcome.results))
+    columns = COMPARISON_COLUMNS + DIFF_COLUMNS
+    io.write_csv(out_dir / "comparison.csv", columns,
+                 ([row[c] for c in columns] for row in outcome.rows))
     text = (f"# Model comparison\n\nSpatial resection on image {resection_image}; "
             f"{len(observations)} observations in {len(observations.image_names())} images.\n\n"
-            + comparison_markdown(outcome.rows))
+            + comparison_markdown(outcome.rows) + "\n" + diff_markdown(outcome.rows))
     io.atomic_write(out_dir / "comparison.md", lambda handle: handle.write(text))
     print(text, file=stream)
     for (adjustment, model, pset), results in outcome.results.items():

@@ -16,6 +16,7 @@ from pipeline.report.html import write_report
 from pipeline.workflow import stages
 from pipeline.workflow.compare import without_outliers
 from pipeline.workflow.compare_output import write_comparison
+from pipeline.workflow.quality_maps import report_diff_maps, run_uncertainty
 
 log = logging.getLogger("pipeline")
 
@@ -110,16 +111,19 @@ def _run(cfg, out_dir, force, summary, compare):
     log.info("adjustment: sigma0 %.4f px, %s", results["sigma0_px"],
              "converged" if results["converged"] else "NOT converged")
     comparison_rows = comparison_results = None
+    diff_maps = []
     if compare:
         outcome = write_comparison(cfg, without_outliers(obs, results), reference, out_dir,
                                    adjust_to_json)
         comparison_rows = outcome.rows
         comparison_results = {m: r for (a, m, p), r in outcome.results.items()
                               if a == "bundle" and p == "+A"}
+        diff_maps = report_diff_maps(outcome)
     report = write_report(out_dir / "report.html", results, obs,
                           comparison_rows=comparison_rows, comparison_results=comparison_results,
                           overlays=measured.overlays if cfg.report.overlays else (),
                           truth=io.read_json(cfg.input.truth) if cfg.input.truth else None,
-                          title=f"Fisheye calibration: {Path(summary.config).name}")
+                          title=f"Fisheye calibration: {Path(summary.config).name}",
+                          uncertainty=run_uncertainty(results), diff_maps=diff_maps)
     summary.report = str(report)
     summary.status = "ok" if results["converged"] else "not converged"

@@ -41,7 +41,7 @@ def _rectify_args(parser):
 def _export_args(parser):
     parser.add_argument("results", metavar="RESULTS.json")
     parser.add_argument("--to", required=True, dest="format",
-                        choices=("opencv-fisheye", "opencv", "colmap", "json"))
+                        choices=("opencv-fisheye", "opencv", "colmap", "json", "ds", "eucm"))
     parser.add_argument("--out", required=True, metavar="PATH")
     from pipeline.use.options import add_export_options
 
@@ -93,7 +93,8 @@ COMMANDS = {
     "rectify": ("pipeline.use.rectify_command:main",
                 "perspective / panoramic views", _rectify_args),
     "export": ("pipeline.use.export_command:main",
-               "opencv-fisheye, opencv, colmap, json", _export_args),
+               "opencv-fisheye, opencv, colmap, json, ds, eucm (Kalibr camchain)",
+               _export_args),
     "targets": ("pipeline.use.targets_command:main",
                 "printable target sheets (PDF, PNG)", _targets_args),
     "uncertainty": ("pipeline.use.uncertainty_command:main", "projection uncertainty map",

@@ -4,7 +4,8 @@ opencv-fisheye: cv2.FileStorage YAML (SPEC section 4: image_width, image_height,
 fov_deg, fit_rms_px, fit_max_px); opencv: the same with the rational model, D (8x1) in
 cv2.projectPoints order (k1, k2, p1, p2, k3, k4, k5, k6); colmap: cameras.txt with
 OPENCV_FISHEYE cameras (FULL_OPENCV where only the rational model holds); json: our
-camera file, loaded again by `fisheye rectify`.
+camera file, loaded again by `fisheye rectify`; ds, eucm: a Kalibr camchain YAML of the
+double sphere or EUCM fit (pipeline/use/unified.py, valid past 180 degrees).
 """
 
 from pathlib import Path
@@ -21,6 +22,8 @@ from pipeline.use.export import (
     observed_field_deg,
     sensor_field_deg,
 )
+from pipeline.use.kalibr import write_camchain
+from pipeline.use.unified import export_unified
 
 OPENCV_MODEL = {"opencv-fisheye": "opencv-fisheye", "opencv": "opencv-rational"}
 
@@ -116,6 +119,13 @@ def main(args):
               "per-image parameter set(s))")
         return 0
     field = fitted_field_deg(args, cameras)
+    if args.format in ("ds", "eucm"):
+        fit = export_unified(cameras.common, args.format, field, args.tolerance_px)
+        write_camchain(out, fit, str(args.results))
+        print(f"{out}: Kalibr camchain, {fit.model} fit rms {fit.fit_rms_px:.4f} px, max "
+              f"{fit.fit_max_px:.4f} px over {fit.max_incidence_deg:.2f} deg incidence "
+              f"(fov {2 * fit.max_incidence_deg:.2f} deg)")
+        return 0
     if args.format == "colmap":
         if out.is_dir():
             out = out / "cameras.txt"

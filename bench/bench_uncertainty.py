@@ -46,6 +46,24 @@ def _mc_row(model, field, mc):
             f"| {'yes' if ok else 'NO'} |")
 
 
+DISTANCES_M = (1.0, 3.0)
+
+
+def _monte_carlo_distance():
+    lines = ["| model | field [deg] | distance [m] | seeds | pixels | predicted std [px] | "
+             "MC spread / predicted, min - max | mean | within 0.8-1.25 |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for distance in DISTANCES_M:
+        mc = monte_carlo("equisolid", 190, seeds=SEEDS, distance_m=distance)
+        r = mc.ratio
+        ok = bool((r >= 0.8).all() and (r <= 1.25).all())
+        lines.append(f"| equisolid | 190 | {distance:g} | {SEEDS} | {len(r)} | "
+                     f"{mc.predicted_px.min():.4f} - {mc.predicted_px.max():.4f} | "
+                     f"{r.min():.3f} - {r.max():.3f} | {np.mean(r):.3f} | "
+                     f"{'yes' if ok else 'NO'} |")
+    return lines
+
+
 def _monte_carlo():
     lines = ["| model | field [deg] | seeds | pixels | incidence [deg] | predicted std [px] | "
              "MC spread / predicted, min - max | mean | within 0.8-1.25 |",
@@ -138,7 +156,11 @@ def main():
              f"Monte Carlo, {SEEDS} noise seeds of one room block (10 images, 140 targets, "
              "0.1 px noise, all 10 parameters, free network), rays fixed in the camera frame "
              "at grid pixels from 30 px off the principal point to 85 deg:", "",
-             *_monte_carlo(), "", "`fisheye diff` (50 x 50 grid):", "", *diff_lines, "",
+             *_monte_carlo(), "",
+             "The same with `--distance`: the ray's point at that distance, tied to the room "
+             "through every image's pose (mrcal's mean-pcam), moved by each solution's poses "
+             "and projected with its camera:", "", *_monte_carlo_distance(), "",
+             "`fisheye diff` (50 x 50 grid):", "", *diff_lines, "",
              "Time of an uncertainty map, 10-image block, 50 x 50 grid:", "", *timing, "",
              "Planning: one wall of 135 targets, projection std at infinity by incidence "
              "(fields up to 95 deg):", "", *_planning(), "",

@@ -70,8 +70,20 @@ class MonteCarlo:
         return self.spread_px / self.predicted_px
 
 
-def monte_carlo(model, field_deg, seeds=50, noise_px=0.1, n=25, n_points=140):
-    """Adjust `seeds` noisy copies of one block; project the fixed rays with each solution."""
+def _moved(points_cam, result, b):
+    """mrcal's mean-pcam: camera-frame points tied to the object through the true poses of
+    every image, brought back through the solution's poses and averaged over the images."""
+    rot_true = rotation_matrix(b.exteriors[:, 3:])
+    index = [b.image_names.index(name) for name in result.layout.images]
+    world = b.exteriors[index, None, :3] + points_cam @ np.swapaxes(rot_true[index], 1, 2)
+    local = np.einsum("nji,nmj->nmi", result.state.rotation,
+                      world - result.state.centre[:, None, :])
+    return local.mean(axis=0)
+
+
+def monte_carlo(model, field_deg, seeds=50, noise_px=0.1, n=25, n_points=140, distance_m=None):
+    """Adjust `seeds` noisy copies of one block; project the fixed rays (or their points at
+    distance_m, moved by the poses as mrcal does) with each solution."""
     truth, uv, rays = test_rays(model, n)
     settings = AdjustmentConfig(sigma_px=noise_px, outlier_rejection=False)
     projections, predicted = [], []
@@ -81,8 +93,9 @@ def monte_carlo(model, field_deg, seeds=50, noise_px=0.1, n=25, n_points=140):
         camera = dataclasses.replace(truth, params=result.camera_params(b.image_names[0]))
         cov = read_covariance({"covariance": covariance_json(
             result.layout, result.state.rotation, result.cov.m, result.cov.variance_factor)})
-        projections.append(camera.project_px(rays)[0])
-        predicted.append(projection_covariance(camera, cov, rays))
+        points = rays if distance_m is None else _moved(distance_m * rays, result, b)
+        projections.append(camera.project_px(points)[0])
+        predicted.append(projection_covariance(camera, cov, rays, distance_m))
     alpha = np.degrees(np.arccos(np.clip(-rays[:, 2], -1, 1)))
     return MonteCarlo(uv, alpha, np.array(projections), np.array(predicted))
 

@@ -12,10 +12,12 @@ from pipeline.cli import main as cli_main
 from pipeline.quality.uncertainty import uncertainty_map
 
 
-def test_monte_carlo_spread_matches_prediction():
+@pytest.mark.parametrize("model, field_deg, distance_m", [("stereographic", 190, None),
+                                                         ("equisolid", 180, 2.0)])
+def test_monte_carlo_spread_matches_prediction(model, field_deg, distance_m):
     # 24 fixed seeds of a small block: a 24-sample std scatters by ~15 %, so 0.7-1.4 is
     # ~2.5 sigma; the bench runs the 50-seed check of the issue (bench/results.md).
-    mc = monte_carlo("stereographic", 190, seeds=24, n=9, n_points=90)
+    mc = monte_carlo(model, field_deg, seeds=24, n=9, n_points=90, distance_m=distance_m)
     assert len(mc.ratio) > 20 and mc.incidence_deg.max() > 70
     assert 0.7 < mc.ratio.min() and mc.ratio.max() < 1.4
 

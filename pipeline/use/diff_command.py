@@ -50,7 +50,7 @@ def write_diff(out_dir, dmap, camera_a, label=""):
     io.write_csv(out_dir / "diff.csv", ("u", "v", "diff_px"),
                  np.column_stack([dmap.grid.uv[ok], dmap.diff_px[ok]]))
     io.write_json(out_dir / "diff.json", dmap.summary())
-    title = (f"{label}projection difference: RMS {dmap.rms_px:.3g} px, max {dmap.max_px:.3g} px "
+    title = (f"{label}projection difference: RMS {dmap.rms_px:.3g} px, max {dmap.max_px:.3g} px\n"
              f"(field {dmap.field_deg:.0f} deg, rotation {dmap.rotation_deg:.3g} deg)")
     fig = diff_figure(dmap.grid.u, dmap.grid.v, dmap.grid.image(dmap.diff_px),
                       camera_a.width_px, camera_a.height_px, title)

@@ -40,7 +40,7 @@ def write_uncertainty(out_dir, umap, camera_info, observed=None, label=""):
     csv_path = out_dir / "uncertainty.csv"
     io.write_csv(csv_path, HEADER, umap.rows())
     where = "at infinity" if umap.distance_m is None else f"at {umap.distance_m:g} m"
-    title = (f"{label}projection std {where}: median {np.median(umap.std_px):.3g} px, "
+    title = (f"{label}projection std {where}:\nmedian {np.median(umap.std_px):.3g} px, "
              f"max {umap.std_px.max():.3g} px (field {umap.field_deg:.0f} deg)")
     grid = umap.grid
     fig = uncertainty_figure(grid.u, grid.v, grid.image(umap.std_px), camera_info["width_px"],

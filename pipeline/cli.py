@@ -55,27 +55,23 @@ def _targets_args(parser):
     add_targets_options(parser)
 
 
-def _grid_args(parser):
-    parser.add_argument("--out", metavar="DIR", help="output folder (default: beside RESULTS)")
-    parser.add_argument("--grid", type=int, default=50, metavar="N",
-                        help="N x N pixel grid over the sensor [50]")
-    parser.add_argument("--max-incidence-deg", type=float, metavar="DEG",
-                        help="field of the map (default: the calibrated field + 10 deg)")
-
-
 def _uncertainty_args(parser):
     parser.add_argument("results", metavar="RESULTS.json")
     parser.add_argument("--distance", type=float, metavar="M",
                         help="a point at M metres, moved also by the pose covariance "
                              "(default: at infinity, camera parameters only)")
-    _grid_args(parser)
+    from pipeline.use.options import add_map_options  # docs/uncertainty.md
+
+    add_map_options(parser)
 
 
 def _diff_args(parser):
     parser.add_argument("results_a", metavar="RESULTS_A.json",
                         help="results.json, camera file or an export (docs/uncertainty.md)")
     parser.add_argument("results_b", metavar="RESULTS_B.json")
-    _grid_args(parser)
+    from pipeline.use.options import add_map_options
+
+    add_map_options(parser)
 
 
 # name: (implementation "module:function", help, argument builder)

@@ -13,10 +13,11 @@ def run(*args):
 def test_help_lists_every_spec_subcommand():
     proc = run("--help")
     assert proc.returncode == 0
-    for name in ("run", "detect", "adjust", "compare", "synth", "rectify", "export", "targets"):
+    for name in ("run", "detect", "adjust", "compare", "synth", "rectify", "export", "targets",
+                 "uncertainty", "diff"):
         assert name in proc.stdout
     assert set(COMMANDS) == {"run", "detect", "adjust", "compare", "synth", "rectify", "export",
-                             "targets"}
+                             "targets", "uncertainty", "diff"}
 
 
 def test_parser_accepts_the_spec_forms():

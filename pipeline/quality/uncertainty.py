@@ -102,7 +102,8 @@ def uncertainty_map(results, n=50, distance_m=None, max_incidence_deg=None,
     grid = pixel_grid(camera, n, field)
     if not len(grid.uv):
         raise InputError(f"{where}: no pixel of the {n} x {n} grid maps to a ray within "
-                         f"{field:.1f} deg; check the camera parameters")
+                         f"{field:g} deg; give a larger --max-incidence-deg or --grid, or "
+                         "check the camera parameters")
     std, std_uv = std_from_covariance(projection_covariance(camera, covariance, grid.rays,
                                                             distance_m))
     return UncertaintyMap(grid, std, std_uv, distance_m, float(field))

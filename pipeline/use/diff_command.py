@@ -18,7 +18,7 @@ from pipeline.quality.grid import default_field_deg
 from pipeline.report.maps import diff_figure, save_png
 from pipeline.use.camera_file import load_cameras
 from pipeline.use.foreign import read_foreign_yaml
-from pipeline.use.uncertainty_command import check_grid
+from pipeline.use.options import check_map_options
 
 
 def load_any_camera(path):
@@ -58,7 +58,7 @@ def write_diff(out_dir, dmap, camera_a, label=""):
 
 
 def main(args):
-    check_grid(args)
+    check_map_options(args)
     loaded = [load_any_camera(args.results_a), load_any_camera(args.results_b)]
     field = diff_field_deg(args, loaded)
     dmap = projection_diff(loaded[0][0], loaded[1][0], field, args.grid)

@@ -1,4 +1,4 @@
-"""Command-line options of `fisheye rectify`, `fisheye export` and `fisheye targets` beyond
+"""Command-line options of `fisheye rectify`, `export`, `targets`, `uncertainty` and `diff` beyond
 the SPEC ones; pipeline/cli.py adds them to its parser. Kept free of heavy imports because the
 parser is built for every subcommand."""
 
@@ -52,3 +52,24 @@ def add_targets_options(parser):
                         help="coded ids 0..N-1, unless input.reference or --ids is given [20]")
     parser.add_argument("--ids", metavar="LIST",
                         help="ids to print, e.g. 0-9,15,20-23 (overrides input.reference)")
+
+
+def add_map_options(parser):
+    """`fisheye uncertainty` and `fisheye diff`: output folder and the grid of the map."""
+    parser.add_argument("--out", metavar="DIR", help="output folder [beside the first file]")
+    parser.add_argument("--grid", type=int, default=50, metavar="N",
+                        help="N x N pixel grid over the sensor [50]")
+    parser.add_argument("--max-incidence-deg", type=float, metavar="DEG",
+                        help="field of the map [uncertainty: the calibrated field + 10 deg; "
+                             "diff: the smaller calibrated field]")
+
+
+def check_map_options(args):
+    """InputError (exit 2) for a grid or field that makes no map."""
+    from pipeline.errors import InputError
+
+    if not 2 <= args.grid <= 2000:
+        raise InputError(f"--grid {args.grid}: give 2 to 2000 nodes a side")
+    deg = args.max_incidence_deg
+    if deg is not None and not 0 < deg <= 180:
+        raise InputError(f"--max-incidence-deg {deg}: give 0 < deg <= 180")

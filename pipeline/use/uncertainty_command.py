@@ -11,16 +11,9 @@ from pipeline import io
 from pipeline.errors import InputError
 from pipeline.quality.uncertainty import uncertainty_map
 from pipeline.report.maps import save_png, uncertainty_figure
+from pipeline.use.options import check_map_options
 
 HEADER = ("u", "v", "std_px", "std_u_px", "std_v_px")
-
-
-def check_grid(args):
-    if not 2 <= args.grid <= 2000:
-        raise InputError(f"--grid {args.grid}: give 2 to 2000 nodes a side")
-    deg = args.max_incidence_deg
-    if deg is not None and not 0 < deg <= 180:
-        raise InputError(f"--max-incidence-deg {deg}: give 0 < deg <= 180")
 
 
 def observed_uv(results_path):
@@ -49,7 +42,7 @@ def write_uncertainty(out_dir, umap, camera_info, observed=None, label=""):
 
 
 def main(args):
-    check_grid(args)
+    check_map_options(args)
     results = io.read_json(args.results)
     if not isinstance(results, dict) or "camera" not in results:
         raise InputError(f"{args.results}: not a results.json (no 'camera'); give the "

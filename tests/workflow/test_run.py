@@ -68,6 +68,21 @@ def test_run_writes_every_output(sample_run):
     assert "report.html" in proc.stdout and "Spatial resection" in proc.stdout
 
 
+def test_comparison_and_report_carry_projection_differences(sample_run):
+    # Before the rerun test below, which rewrites report.html without the comparison.
+    out = sample_run[0]
+    rows = comparison(out)
+    best = {r["diff_to"] for r in rows.values() if r["diff_to"]}
+    assert best, "no projection difference in comparison.csv"
+    for row in rows.values():
+        if row["diff_to"] and row["model"] == row["diff_to"]:
+            assert float(row["diff_rms_px"]) == 0.0
+        elif row["diff_to"]:
+            assert float(row["diff_max_px"]) >= float(row["diff_rms_px"]) > 0.0
+    text = (out / "report.html").read_text(encoding="utf-8")
+    assert "Projection uncertainty" in text and "Projection difference" in text
+
+
 def test_paper_pattern_of_the_model_comparison(sample_run):
     rows = comparison(sample_run[0])
     assert len(rows) == 3 * 5 * 4
@@ -149,16 +164,3 @@ def test_failed_adjustment_writes_no_results(tmp_path):
     assert not (out / "results.json").exists()
     assert (out / "observations.csv").exists()
 
-
-def test_comparison_and_report_carry_projection_differences(sample_run):
-    out = sample_run[0]
-    rows = comparison(out)
-    best = {r["diff_to"] for r in rows.values() if r["diff_to"]}
-    assert best, "no projection difference in comparison.csv"
-    for row in rows.values():
-        if row["diff_to"] and row["model"] == row["diff_to"]:
-            assert float(row["diff_rms_px"]) == 0.0
-        elif row["diff_to"]:
-            assert float(row["diff_max_px"]) >= float(row["diff_rms_px"]) > 0.0
-    text = (out / "report.html").read_text(encoding="utf-8")
-    assert "Projection uncertainty" in text and "Projection difference" in text

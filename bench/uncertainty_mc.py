@@ -8,7 +8,13 @@ import numpy as np
 
 from pipeline.adjust import adjust
 from pipeline.adjust.covariance_json import covariance_json
-from pipeline.adjust.simulate import TRUTH_PARAMS, box_points, make_block, room_exteriors
+from pipeline.adjust.simulate import (
+    TRUTH_PARAMS,
+    box_points,
+    look_rotation,
+    make_block,
+    room_exteriors,
+)
 from pipeline.camera import Camera, angles_from_matrix, parameter_vector, rotation_matrix
 from pipeline.config import AdjustmentConfig, CameraConfig
 from pipeline.quality.grid import pixel_grid
@@ -137,8 +143,6 @@ def wall_block(rng, edge_images, noise_px=0.1, model="equisolid"):
             ((-1, 0.1, 0.3), (1.6, 3.0, 1.0), -2.0), ((-1, -0.2, -0.2), (2.4, 2.8, 1.8), 0.5)]
     edge = [((0, 1, 0), (1.0, 0.5, 1.5), 0.3), ((0, -1, 0), (1.0, 4.5, 1.5), -0.6),
             ((0.3, 0, 1), (0.9, 2.5, 0.4), 1.0), ((0.3, 0, -1), (0.9, 2.5, 2.6), 2.0)]
-    from pipeline.adjust.simulate import look_rotation
-
     setups = face + (edge if edge_images else [])
     ext = np.array([np.concatenate([np.array(c, float), angles_from_matrix(
         look_rotation(d, roll_rad=roll))]) for d, c, roll in setups])

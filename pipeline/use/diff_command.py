@@ -3,7 +3,8 @@
 max_incidence_deg, rotation_deg and more) and diff.png, a heat map.
 
 A and B are results.json files, our camera files (`--to json`, a synth truth/camera.json) or
-exports read back (OpenCV YAML, Kalibr camchain YAML): so a user sees what an export loses.
+exports read back (OpenCV YAML, Kalibr camchain YAML, COLMAP cameras.txt camera 1): so a
+user sees what an export loses.
 """
 
 from pathlib import Path
@@ -17,7 +18,7 @@ from pipeline.quality.diff import projection_diff
 from pipeline.quality.grid import default_field_deg
 from pipeline.report.maps import diff_figure, save_png
 from pipeline.use.camera_file import load_cameras
-from pipeline.use.foreign import read_foreign_yaml
+from pipeline.use.foreign import read_colmap, read_foreign_yaml
 from pipeline.use.options import check_map_options
 
 
@@ -29,6 +30,8 @@ def load_any_camera(path):
     if path.suffix.lower() in (".yaml", ".yml"):
         camera = read_foreign_yaml(path)
         return camera, camera.max_incidence_deg
+    if path.suffix.lower() == ".txt":
+        return read_colmap(path), None
     cameras = load_cameras(path)
     return cameras.common, cameras.max_incidence_deg
 

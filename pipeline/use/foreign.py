@@ -121,3 +121,32 @@ def read_foreign_yaml(path):
     from pipeline.use.kalibr import read_camchain
 
     return read_camchain(path)
+
+
+COLMAP_MODELS = {"OPENCV_FISHEYE": ("opencv-fisheye", 4), "FULL_OPENCV": ("opencv-rational", 8)}
+
+
+def read_colmap(path, camera_id=1):
+    """An OpenCVCamera from a COLMAP cameras.txt line (as `fisheye export --to colmap` writes):
+    principal point moved back by -0.5 px from COLMAP's pixel origin to ours."""
+    where = str(path)
+    for line in Path(path).read_text(encoding="utf-8").splitlines():
+        fields = line.split()
+        if not fields or fields[0].startswith("#") or fields[0] != str(camera_id):
+            continue
+        if len(fields) < 4 or fields[1] not in COLMAP_MODELS:
+            raise InputError(f"{where}: camera {camera_id} model "
+                             f"{fields[1] if len(fields) > 1 else '?'} is not supported; valid: "
+                             f"{', '.join(COLMAP_MODELS)}")
+        model, n = COLMAP_MODELS[fields[1]]
+        try:
+            width, height = int(fields[2]), int(fields[3])
+            values = [float(v) for v in fields[4:]]
+        except ValueError:
+            raise InputError(f"{where}: camera {camera_id}: non-numeric values") from None
+        if len(values) != 4 + n:
+            raise InputError(f"{where}: camera {camera_id}: {fields[1]} needs {4 + n} parameters")
+        fx, fy, cx, cy = values[:4]
+        k = np.array([[fx, 0.0, cx - 0.5], [0.0, fy, cy - 0.5], [0.0, 0.0, 1.0]])
+        return OpenCVCamera(model, width, height, k, np.array(values[4:]))
+    raise InputError(f"{where}: no camera {camera_id}; expected a COLMAP cameras.txt")

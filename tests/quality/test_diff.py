@@ -92,6 +92,17 @@ def test_export_read_back(run_dir, tmp_path):
     assert summary["rms_px"] == pytest.approx(fit_rms, rel=0.25)
 
 
+def test_colmap_export_read_back(run_dir, tmp_path):
+    cameras = tmp_path / "cameras.txt"
+    assert cli_main(["export", str(run_dir / "results.json"), "--to", "colmap",
+                     "--out", str(cameras), "--max-incidence-deg", "80"]) == 0
+    fit_rms = float(cameras.read_text().split("fit rms ")[1].split()[0])
+    assert cli_main(["diff", str(run_dir / "results.json"), str(cameras), "--out",
+                     str(tmp_path), "--max-incidence-deg", "80"]) == 0
+    summary = json.loads((tmp_path / "diff.json").read_text())
+    assert summary["rms_px"] == pytest.approx(fit_rms, rel=0.25)
+
+
 def test_different_sensors_exit_2(run_dir, tmp_path, capsys):
     results = json.loads((run_dir / "results.json").read_text())
     results["camera"]["height_px"] = 4500

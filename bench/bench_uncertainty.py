@@ -157,6 +157,12 @@ def main():
              "0.1 px noise, all 10 parameters, free network), rays fixed in the camera frame "
              "at grid pixels from 30 px off the principal point to 85 deg:", "",
              *_monte_carlo(), "",
+             f"A {SEEDS}-sample std scatters by about 1 / sqrt(2 ({SEEDS} - 1)) = "
+             f"{100 / np.sqrt(2 * (SEEDS - 1)):.0f} % (one sigma) at each pixel, so the "
+             "0.8-1.25 band is about two sigmas wide on either side; over a few hundred "
+             "correlated pixels a crossing of its edge is to be expected now and then. The "
+             "case that crosses it is rerun with more seeds (same first seeds) to tell that "
+             "sampling error from a bias.", "",
              "The same with `--distance`: the ray's point at that distance, tied to the room "
              "through every image's pose (mrcal's mean-pcam), moved by each solution's poses "
              "and projected with its camera:", "", *_monte_carlo_distance(), "",

@@ -22,6 +22,7 @@ import numpy as np
 
 from bench.uncertainty_mc import block, direct_ray_grid_rms, monte_carlo, pose_rotation, wall_block
 from pipeline import io
+from pipeline import results as results_file
 from pipeline.adjust import adjust
 from pipeline.config import AdjustmentConfig
 from pipeline.quality.diff import projection_diff
@@ -104,7 +105,7 @@ def _diffs(tmp):
 
 
 def _timing(results_path):
-    results = io.read_json(results_path)
+    results = results_file.read(results_path)
     inproc = []
     for _ in range(5):
         start = time.perf_counter()
@@ -130,11 +131,11 @@ def _timing(results_path):
 def planning_rings(edge_images, seed=3):
     """Median projection std (at infinity) per incidence ring of the wall block."""
     b = wall_block(np.random.default_rng(seed), edge_images)
-    results = adjust(b.observations, b.reference, b.camera, AdjustmentConfig()).to_json()
+    results = adjust(b.observations, b.reference, b.camera, AdjustmentConfig()).results()
     umap = uncertainty_map(results, 50, max_incidence_deg=95.0)
     a = umap.grid.incidence_deg
     medians = [float(np.median(umap.std_px[(a >= lo) & (a < hi)])) for lo, hi in RINGS]
-    return len(b.image_names), results["max_incidence_deg"], medians
+    return len(b.image_names), results.max_incidence_deg, medians
 
 
 def _planning():

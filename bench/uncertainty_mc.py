@@ -8,17 +8,17 @@ import numpy as np
 
 from pipeline.adjust import adjust
 from pipeline.adjust.covariance_json import covariance_json
-from pipeline.adjust.simulate import (
+from pipeline.camera import Camera, angles_from_matrix, parameter_vector, rotation_matrix
+from pipeline.config import AdjustmentConfig, CameraConfig
+from pipeline.quality.grid import pixel_grid
+from pipeline.quality.uncertainty import projection_covariance, read_covariance
+from tests.blocks import (
     TRUTH_PARAMS,
     box_points,
     look_rotation,
     make_block,
     room_exteriors,
 )
-from pipeline.camera import Camera, angles_from_matrix, parameter_vector, rotation_matrix
-from pipeline.config import AdjustmentConfig, CameraConfig
-from pipeline.quality.grid import pixel_grid
-from pipeline.quality.uncertainty import projection_covariance, read_covariance
 
 SENSOR = (4500, 3000, 0.008)
 # Principal distances that put the 190-degree field on the 3000-px sensor height.
@@ -31,7 +31,7 @@ def truth_params(model):
 
 
 def block(model, field_deg, rng, noise_px=0.0, n_points=140, n_images=None, exteriors=None):
-    """The room block (pipeline.adjust.simulate) observed up to field_deg / 2 incidence."""
+    """The room block (tests/blocks.py) observed up to field_deg / 2 incidence."""
     size = (4.0, 5.0, 3.0)
     camera = CameraConfig(*SENSOR[:2], SENSOR[2], model, round(C_MM[model]))
     points = box_points(np.random.default_rng(0), n_points, size)
@@ -97,8 +97,8 @@ def monte_carlo(model, field_deg, seeds=50, noise_px=0.1, n=25, n_points=140, di
         b = block(model, field_deg, np.random.default_rng(1000 + seed), noise_px, n_points)
         result = adjust(b.observations, b.reference, b.camera, settings)
         camera = dataclasses.replace(truth, params=result.camera_params(b.image_names[0]))
-        cov = read_covariance({"covariance": covariance_json(
-            result.layout, result.state.rotation, result.cov.m, result.cov.variance_factor)})
+        cov = read_covariance(covariance_json(result.layout, result.state.rotation,
+                                              result.cov.m, result.cov.variance_factor))
         points = rays if distance_m is None else _moved(distance_m * rays, result, b)
         projections.append(camera.project_px(points)[0])
         predicted.append(projection_covariance(camera, cov, rays, distance_m))

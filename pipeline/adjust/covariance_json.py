@@ -4,7 +4,7 @@ One small matrix, a posteriori (scaled by s0^2), over the unknowns
 
     t_x, t_y, t_z  mean over the images of R_i^T dX0_i     (m, camera frame)
     r_x, r_y, r_z  mean over the images of the local rotation increments e_i (rad)
-    camera parameters that were estimated, SPEC units (mm, mm^-2, ...)
+    camera parameters that were estimated, units of docs/conventions.md (mm, mm^-2, ...)
 
 A point p fixed in the camera frame of every image (mrcal's "mean-pcam" idea: the point is tied
 to the object through all the poses) moves by dp = -t + p x r to first order (R_i' = R_i exp(e_i),
@@ -42,5 +42,5 @@ def covariance_json(layout, rotation, cofactors, variance_factor):
     cov = 0.5 * (cov + cov.T)
     return {"labels": [*POSE_LABELS, *names], "parameters": names,
             "matrix": [[float(x) for x in row] for row in cov],
-            "units": "m, rad, SPEC parameter units; a posteriori (s0^2 applied)",
+            "units": "m, rad, parameter units of docs/conventions.md; a posteriori (s0^2 applied)",
             "pose": "mean over the images of R^T dX0 and of the local rotation increment"}

@@ -1,6 +1,6 @@
-"""Lens models of SPEC section 2: five projections plus the additional parameters A, B, C."""
+"""Lens models (docs/conventions.md): five projections plus the additional parameters A, B, C."""
 
-from pipeline.camera.additional import GROUPS, PARAM_INDEX, PARAM_NAMES, PARAM_UNITS
+from pipeline.camera.additional import GROUPS, PAPER_LENS, PARAM_INDEX, PARAM_NAMES, PARAM_UNITS
 from pipeline.camera.collinearity import (
     object_to_camera,
     project_object,
@@ -10,6 +10,7 @@ from pipeline.camera.frames import (
     EXTERIOR_NAMES,
     angles_from_matrix,
     gon_to_rad,
+    image_centre_px,
     image_mm_to_pixel,
     pixel_to_image_mm,
     rad_to_gon,
@@ -18,6 +19,7 @@ from pipeline.camera.frames import (
 from pipeline.camera.model import (
     Camera,
     incidence_angle,
+    nominal_camera,
     parameter_vector,
     project,
     project_with_jacobians,
@@ -28,10 +30,11 @@ from pipeline.camera.projections import PROJECTIONS, get_projection
 MODEL_NAMES = tuple(PROJECTIONS)
 
 __all__ = [
-    "EXTERIOR_NAMES", "GROUPS", "MODEL_NAMES", "PARAM_INDEX", "PARAM_NAMES", "PARAM_UNITS",
-    "PROJECTIONS",
-    "Camera", "angles_from_matrix", "get_projection", "gon_to_rad", "image_mm_to_pixel",
-    "incidence_angle", "object_to_camera", "parameter_vector", "pixel_to_image_mm", "project",
-    "project_object", "project_object_with_jacobians", "project_with_jacobians", "rad_to_gon",
-    "rotation_matrix", "unproject",
+    "EXTERIOR_NAMES", "GROUPS", "MODEL_NAMES", "PAPER_LENS", "PARAM_INDEX", "PARAM_NAMES",
+    "PARAM_UNITS", "PROJECTIONS",
+    "Camera", "angles_from_matrix", "get_projection", "gon_to_rad", "image_centre_px",
+    "image_mm_to_pixel", "incidence_angle", "nominal_camera", "object_to_camera",
+    "parameter_vector", "pixel_to_image_mm", "project", "project_object",
+    "project_object_with_jacobians", "project_with_jacobians", "rad_to_gon", "rotation_matrix",
+    "unproject",
 ]

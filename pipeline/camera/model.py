@@ -1,6 +1,6 @@
 """Camera-frame projection: points (..., 3) -> image mm (..., 2), its Jacobians and inverse.
 
-The camera looks along -z (SPEC section 1). Parameters are (..., 10) arrays in PARAM_NAMES
+The camera looks along -z (docs/conventions.md). Parameters are (..., 10) arrays in PARAM_NAMES
 order so that one call serves many images with different interior orientations.
 """
 
@@ -110,7 +110,7 @@ def unproject(model, xy_mm, params, max_iter=50, tol_mm=1e-10):
 
 @dataclass(frozen=True)
 class Camera:
-    """A calibrated camera: model name, sensor and the ten parameters in SPEC units."""
+    """A calibrated camera: model name, sensor and the ten parameters (docs/conventions.md)."""
 
     model: str
     width_px: int
@@ -151,3 +151,10 @@ class Camera:
 
     def mm_to_px(self, xy_mm):
         return image_mm_to_pixel(xy_mm, self.width_px, self.height_px, self.pixel_size_mm)
+
+
+def nominal_camera(camera_cfg):
+    """The camera a config's camera section describes before calibration: c = c_mm, the
+    principal point at the sensor centre, no distortion (start values, identification)."""
+    return Camera(camera_cfg.model, camera_cfg.width_px, camera_cfg.height_px,
+                  camera_cfg.pixel_size_mm, parameter_vector(c=camera_cfg.c_mm))

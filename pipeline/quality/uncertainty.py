@@ -1,10 +1,11 @@
 """Projection uncertainty: the std of the projection of the ray behind each pixel, first order.
 
-At infinity (the SPEC's uncertainty.csv): a ray v fixed in the camera frame, projected with the
-adjusted camera parameters theta; cov(q) = J C_theta J^T with J = dq/dtheta. With a distance d
-the point p = d v is tied to the object through the poses as mrcal does ("mean-pcam"): it
-moves by dp = -t + p x r, t and r the mean pose increments kept in results.json
-(pipeline/adjust/covariance_json.py), so J = [-dq/dp, dq/dp [p]x, dq/dtheta] over (t, r, theta).
+At infinity (uncertainty.csv, docs/conventions.md): a ray v fixed in the camera frame,
+projected with the adjusted camera parameters theta; cov(q) = J C_theta J^T with
+J = dq/dtheta. With a distance d the point p = d v is tied to the object through the poses as
+mrcal does ("mean-pcam"): it moves by dp = -t + p x r, t and r the mean pose increments kept in
+results.json (pipeline/adjust/covariance_json.py), so J = [-dq/dp, dq/dp [p]x, dq/dtheta] over
+(t, r, theta).
 """
 
 from dataclasses import dataclass
@@ -15,7 +16,6 @@ from pipeline.camera import PARAM_INDEX, project_with_jacobians
 from pipeline.errors import InputError
 from pipeline.orient.geometry import skew
 from pipeline.quality.grid import PixelGrid, default_field_deg, pixel_grid
-from pipeline.report import results_view
 
 
 @dataclass(frozen=True)
@@ -34,9 +34,9 @@ class ParameterCovariance:
         return np.array([PARAM_INDEX[n] for n in self.names], dtype=int)
 
 
-def read_covariance(results, where="results.json"):
-    """The covariance block of a results dict; InputError naming what is missing."""
-    entry = results.get("covariance")
+def read_covariance(entry, where="results.json"):
+    """ParameterCovariance of results.json's `covariance` dict; InputError naming what is
+    missing or malformed."""
     if not isinstance(entry, dict) or "matrix" not in entry or "parameters" not in entry:
         raise InputError(f"{where}: no 'covariance' (written by fisheye adjust and run since "
                          "projection uncertainty was added); rerun the adjustment")
@@ -91,14 +91,14 @@ class UncertaintyMap:
 
 def uncertainty_map(results, n=50, distance_m=None, max_incidence_deg=None,
                     where="results.json"):
-    """The map of a results dict over an n x n grid inside the image circle (docs/uncertainty.md);
-    max_incidence_deg defaults to the calibrated field plus a margin."""
+    """The map of a pipeline.results.Results over an n x n grid inside the image circle
+    (docs/uncertainty.md); max_incidence_deg defaults to the calibrated field plus a margin."""
     if distance_m is not None and not (np.isfinite(distance_m) and distance_m > 0):
         raise InputError(f"--distance {distance_m}: give a positive distance in metres")
-    covariance = read_covariance(results, where)
-    camera = results_view.camera(results)
+    covariance = read_covariance(results.covariance, where)
+    camera = results.camera_model()
     field = max_incidence_deg if max_incidence_deg is not None else \
-        default_field_deg(camera.model, results.get("max_incidence_deg"))
+        default_field_deg(camera.model, results.max_incidence_deg)
     grid = pixel_grid(camera, n, field)
     if not len(grid.uv):
         raise InputError(f"{where}: no pixel of the {n} x {n} grid maps to a ray within "

@@ -1,6 +1,6 @@
 """Cameras of other software read back for `fisheye diff` (docs/uncertainty.md): each offers
 width_px, height_px, project_px and unproject_px in our camera frame (looking along -z, y up;
-SPEC section 1), so pipeline.quality.diff compares them with ours.
+docs/conventions.md), so pipeline.quality.diff compares them with ours.
 
 OpenCV frames look along +z with y down: (x, y, z)_opencv = (x, -y, -z).
 """

@@ -4,7 +4,7 @@ least squares on the pixels of a ray grid over the calibrated field, with its RM
 
 Both see a ray through its full 3-D direction, not x/z, so they hold past 180 degrees where
 their validity condition z > -w d allows (checked on every fitted ray). OpenCV frame:
-(x, y, z)_opencv = (x, -y, -z) of ours (SPEC section 1); pixels as OpenCV's.
+(x, y, z)_opencv = (x, -y, -z) of ours (docs/conventions.md); pixels as OpenCV's.
 """
 
 from dataclasses import dataclass

@@ -11,7 +11,6 @@ import math
 
 from pipeline.errors import InputError
 from pipeline.quality.diff import projection_diff
-from pipeline.report import results_view
 
 log = logging.getLogger(__name__)
 
@@ -20,13 +19,13 @@ DIFF_COLUMNS = ("diff_rms_px", "diff_max_px", "diff_to")
 
 
 def _field(a, b):
-    fields = [r.get("max_incidence_deg") for r in (a, b) if r.get("max_incidence_deg")]
+    fields = [r.max_incidence_deg for r in (a, b) if r.max_incidence_deg]
     return min(fields) if fields else 89.0
 
 
 def add_projection_differences(rows, results, grid=GRID):
-    """Fill DIFF_COLUMNS of the comparison rows in place; returns {(adjustment, model,
-    parameter_set): DiffMap} of every model diffed against its group's best."""
+    """Fill DIFF_COLUMNS of the comparison rows in place (results: {key: Results}); returns
+    {(adjustment, model, parameter_set): DiffMap} of every model diffed against its best."""
     maps = {}
     groups = {}
     for row in rows:
@@ -37,14 +36,14 @@ def add_projection_differences(rows, results, grid=GRID):
     for (adjustment, pset), members in groups.items():
         best = min(members, key=lambda r: r["sigma0_px"])
         best_results = results[(adjustment, best["model"], pset)]
-        best_camera = results_view.camera(best_results)
+        best_camera = best_results.camera_model()
         best.update(diff_rms_px=0.0, diff_max_px=0.0, diff_to=best["model"])
         for row in members:
             if row is best:
                 continue
             other = results[(adjustment, row["model"], pset)]
             try:
-                dmap = projection_diff(best_camera, results_view.camera(other),
+                dmap = projection_diff(best_camera, other.camera_model(),
                                        _field(best_results, other), grid)
             except InputError as exc:  # a model that images none of the best one's field
                 log.warning("compare diff %s %s %s: %s", adjustment, row["model"], pset, exc)

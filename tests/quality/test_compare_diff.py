@@ -8,13 +8,13 @@ from bench.uncertainty_mc import block
 from pipeline.config import AdjustmentConfig
 from pipeline.workflow.compare import run_comparison
 from pipeline.workflow.compare_diff import add_projection_differences, diff_markdown
-from pipeline.workflow.run import adjust_to_json
+from pipeline.workflow.run import adjust_results
 
 
 def test_compare_rows_carry_the_difference_from_the_best_model():
     b = block("equisolid", 190, np.random.default_rng(2), 0.1, n_points=100)
     outcome, _ = run_comparison(b.observations, b.reference, b.camera, AdjustmentConfig(),
-                                adjust_to_json, models=("equidistant", "equisolid"),
+                                adjust_results, models=("equidistant", "equisolid"),
                                 adjustments=("bundle",))
     maps = add_projection_differences(outcome.rows, outcome.results, grid=20)
     rows = {(r["model"], r["parameter_set"]): r for r in outcome.rows}

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from bench.uncertainty_mc import direct_ray_grid_rms, pose_rotation
+from pipeline import results as results_file
 from pipeline.camera import Camera, incidence_angle
 from pipeline.cli import main as cli_main
 from pipeline.orient.geometry import rotation_from_vector
 from pipeline.quality.diff import projection_diff
-from pipeline.report import results_view
 from pipeline.use.camera_file import load_cameras
 
 
@@ -119,7 +119,7 @@ def test_missing_file_exit_2(run_dir, tmp_path, capsys):
 
 
 def test_grid_rays_cover_the_field(run_dir):
-    camera = results_view.camera(json.loads((run_dir / "results.json").read_text()))
+    camera = results_file.read(run_dir / "results.json").camera_model()
     assert isinstance(camera, Camera)
     dmap = projection_diff(camera, camera, 94.0, 30)
     assert np.degrees(incidence_angle(dmap.grid.rays)).max() > 90.0

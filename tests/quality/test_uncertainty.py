@@ -8,6 +8,7 @@ import pytest
 
 from bench.uncertainty_mc import monte_carlo
 from pipeline import io
+from pipeline import results as results_file
 from pipeline.cli import main as cli_main
 from pipeline.quality.uncertainty import uncertainty_map
 
@@ -36,7 +37,7 @@ def test_covariance_kept_in_results(run_dir):
 
 
 def test_distance_case_tends_to_rotation_only(run_dir):
-    results = io.read_json(run_dir / "results.json")
+    results = results_file.read(run_dir / "results.json")
     near = uncertainty_map(results, 15, distance_m=1.0)
     far = uncertainty_map(results, 15, distance_m=1e6)
     far2 = uncertainty_map(results, 15, distance_m=1e7)

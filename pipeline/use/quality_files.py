@@ -10,8 +10,6 @@ from pipeline.camera import Camera
 from pipeline.errors import InputError
 from pipeline.quality.grid import default_field_deg
 from pipeline.report.maps import diff_figure, save_png, uncertainty_figure
-from pipeline.use.camera_file import load_cameras
-from pipeline.use.foreign import read_colmap, read_foreign_yaml
 
 UNCERTAINTY_HEADER = ("u", "v", "std_px", "std_u_px", "std_v_px")
 
@@ -43,6 +41,11 @@ def write_uncertainty(out_dir, umap, sensor, observed=None, label=""):
 
 def load_any_camera(path):
     """(camera, calibrated field in deg or None) of a results/camera JSON or an export."""
+    # Here, not at the top: the readers import OpenCV and scipy, which the uncertainty map
+    # does not need (it starts in about half the time without them).
+    from pipeline.use.camera_file import load_cameras
+    from pipeline.use.foreign import read_colmap, read_foreign_yaml
+
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: no such file; give a results.json, camera file or export")

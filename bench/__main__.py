@@ -2,7 +2,7 @@
 print the sections and write them to bench/results.md.
 
 `python -m bench NAME ...` runs only the named modules (e.g. `python -m bench synth`) and
-replaces (or adds) just their sections in bench/results.md.
+replaces their sections in bench/results.md, keeping the others.
 """
 
 import importlib
@@ -13,40 +13,38 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).parent
+HEADER = "# Benchmarks\n\n"
+# Each section ends with its timing line, "_bench_NAME: 12.3 s in all_".
+END = re.compile(r"^_(bench_\w+): .* in all_$", re.MULTILINE)
+
+
+def _sections(text):
+    """{module name: section text} of a results.md, in file order."""
+    out, start = {}, len(HEADER) if text.startswith(HEADER) else 0
+    for match in END.finditer(text):
+        out[match.group(1)] = text[start:match.end()].strip("\n") + "\n"
+        start = match.end()
+    return out
+
+
+def _write(sections):
+    (HERE / "results.md").write_text(HEADER + "\n".join(sections.values()), encoding="utf-8")
 
 
 def main(argv):
     names = sorted(m.name for m in pkgutil.iter_modules([str(HERE)]) if m.name.startswith("bench_"))
     if argv:
         names = [n for n in names if n.removeprefix("bench_") in argv]
-    sections = []
+    path = HERE / "results.md"
+    sections = _sections(path.read_text(encoding="utf-8")) if argv and path.exists() else {}
     for name in names:
         start = time.perf_counter()
         module = importlib.import_module(f"bench.{name}")
         text = module.main().rstrip()
-        sections.append(f"{text}\n\n_{name}: {time.perf_counter() - start:.1f} s in all_\n")
-        print(sections[-1], flush=True)
-    path = HERE / "results.md"
-    if argv and path.exists():
-        sections = _merged(path.read_text(encoding="utf-8"), sections)
-    path.write_text("# Benchmarks\n\n" + "\n".join(sections), encoding="utf-8")
+        sections[name] = f"{text}\n\n_{name}: {time.perf_counter() - start:.1f} s in all_\n"
+        print(sections[name], flush=True)
+    _write(dict(sorted(sections.items())))
     return 0
-
-
-END = re.compile(r"^_(bench_\w+): [\d.]+ s in all_\n", re.M)
-
-
-def _merged(text, new_sections):
-    """The sections of an existing results.md with those of new_sections replaced or added,
-    in module order; a section ends with its `_bench_NAME: ... s in all_` line."""
-    body = text.removeprefix("# Benchmarks\n\n")
-    chunks, start = {}, 0
-    for match in END.finditer(body):
-        chunks[match.group(1)] = body[start:match.end()].strip("\n") + "\n"
-        start = match.end()
-    for section in new_sections:
-        chunks[END.search(section).group(1)] = section
-    return [chunks[name] for name in sorted(chunks)]
 
 
 if __name__ == "__main__":

@@ -45,6 +45,16 @@ def _thumbnail(path, max_side=900):
     return data.tobytes() if ok else None
 
 
+def _eccentricity(entry):
+    if not entry:
+        return "not applied (targets.eccentricity: off, or not a bundle)"
+    measured = entry.get("measured_diameter_m")
+    size = f", the disc images say {measured * 1000:.3g} mm" if measured else ""
+    return (f"{entry['n']} observations corrected, RMS {entry['rms_px']:.4f} px, max "
+            f"{entry['max_px']:.4f} px (d = {entry['diameter_m'] * 1000:g} mm{size}; "
+            f"{entry['normals']['none']} targets off any local plane left as measured)")
+
+
 def _summary(results):
     rows = [
         ("model", results.model), ("mode", results.mode),
@@ -57,6 +67,7 @@ def _summary(results):
         ("object point precision RMS X, Y, Z",
          ", ".join(f"{results.object_precision_rms_mm[k]:.3f}" for k in "XYZ") + " mm"),
         ("outliers removed", str(len(results.outliers))),
+        ("eccentricity correction", _eccentricity(results.eccentricity)),
     ]
     check = results.check_points
     if check and check.get("n"):

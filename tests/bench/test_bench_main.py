@@ -1,12 +1,12 @@
-"""`python -m bench NAME` replaces only its own section of bench/results.md."""
+"""`python -m bench NAME` keeps the other sections of bench/results.md."""
 
-from bench.__main__ import _merged
-
-OLD = ("# Benchmarks\n\n## A\n\nold a\n\n_bench_a: 1.0 s in all_\n\n"
-       "## C\n\nc\n\n_bench_c: 2.0 s in all_\n")
+from bench.__main__ import HEADER, _sections
 
 
-def test_named_section_replaced_others_kept_in_module_order():
-    new = ["## A\n\nnew a\n\n_bench_a: 3.0 s in all_\n", "## B\n\nb\n\n_bench_b: 4.0 s in all_\n"]
-    merged = _merged(OLD, new)
-    assert merged == [new[0], new[1], "## C\n\nc\n\n_bench_c: 2.0 s in all_\n"]
+def test_sections_split_at_their_timing_lines_and_join_back():
+    text = (HEADER + "## A\n\ntable a\n\n_bench_a: 1.0 s in all_\n\n"
+            "## B\n\n_not a timing line_\n\n_bench_b: 22.5 s in all_\n")
+    sections = _sections(text)
+    assert list(sections) == ["bench_a", "bench_b"]
+    assert sections["bench_b"].startswith("## B") and "_not a timing line_" in sections["bench_b"]
+    assert HEADER + "\n".join(sections.values()) == text

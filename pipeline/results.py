@@ -165,6 +165,9 @@ class Results:
     warnings: tuple
     check_points: dict | None = None
     eccentricity: dict | None = None  # {"rms_px", "max_px", "n", ...} of the corrections
+    # The covariance fisheye uncertainty needs (pipeline/adjust/covariance_json.py,
+    # docs/uncertainty.md); None in a results.json written before it existed.
+    covariance: dict | None = None
     survey: dict = field(default_factory=dict)  # SURVEY keys present (run without a survey)
     residual_table: ResidualTable | None = field(default=None, compare=False, repr=False)
 
@@ -189,6 +192,8 @@ class Results:
             out["check_points"] = self.check_points
         if self.eccentricity is not None:
             out["eccentricity"] = self.eccentricity
+        if self.covariance is not None:
+            out["covariance"] = self.covariance
         out.update(self.survey)
         return out
 
@@ -218,6 +223,7 @@ class Results:
             parameters_estimated=tuple(_list(data, "parameters_estimated", where)),
             check_points=data.get("check_points"),  # optional: only with check points
             eccentricity=data.get("eccentricity"),  # optional: only when corrected
+            covariance=data.get("covariance"),  # optional: checked where it is used
             survey={k: data[k] for k in SURVEY if k in data},
         )
 

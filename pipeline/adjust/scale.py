@@ -9,7 +9,8 @@ squares on l_i = s d_i (d_i the adjusted distance):
 with sd_i the distance's standard deviation (DEFAULT_SD_M where distances.csv gives none) and
 var(d_i) from the adjusted points' standard deviations (their correlations are not in
 results.json and are neglected). Every length of the result is multiplied by s: object points
-and projection centres with their standard deviations, the object precision RMS. Angles,
+and projection centres with their standard deviations, the object precision RMS, and the
+mean-pose translations of the covariance (pipeline/adjust/covariance_json.py). Angles,
 camera parameters and pixel figures do not change under a scale.
 """
 
@@ -83,6 +84,12 @@ def apply_scale(results, distances=None):
                      for name, ext in results["images"].items()}
     out["object_precision_rms_mm"] = {k: v * s for k, v in
                                       results["object_precision_rms_mm"].items()}
+    if results.get("covariance"):  # the mean-pose translations t_x..t_z are lengths too
+        cov = results["covariance"]
+        k = np.array([lab.startswith("t_") for lab in cov["labels"]], bool)
+        factor = np.where(k, s, 1.0)
+        matrix = np.asarray(cov["matrix"], float) * factor[:, None] * factor[None]
+        out["covariance"] = {**cov, "matrix": [[float(x) for x in row] for row in matrix]}
     out["scale"] = "distances"
     out["scale_factor"] = {"value": s, "std": std}
     out["distances"] = rows

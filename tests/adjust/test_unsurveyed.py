@@ -200,3 +200,15 @@ def test_uncoded_targets_matched_after_the_coded_bootstrap():
     for k, name in enumerate(PARAM_NAMES):
         entry = res["interior"]["common"][name]
         assert abs(entry["value"] - TRUTH_PARAMS[k]) < 4 * entry["std"], name
+
+
+def test_the_scale_reaches_the_pose_covariance(block, surveyed, tmp_path):
+    tape = distances(block, [("P3", "P7")], tmp_path)
+    res = adjust_unsurveyed(block.observations, off(block, 1.2), SETTINGS, tape).results
+    cov, ref = res.covariance, surveyed["covariance"]
+    assert cov["labels"] == ref["labels"]
+    # Gauge-free enough to compare: the translation variances in metres^2 (trace) and the
+    # camera block, as with the surveyed reference.
+    ours, theirs = np.array(cov["matrix"]), np.array(ref["matrix"])
+    assert np.trace(ours[:3, :3]) == pytest.approx(np.trace(theirs[:3, :3]), rel=0.05)
+    assert np.allclose(np.diag(ours)[6:], np.diag(theirs)[6:], rtol=0.01)

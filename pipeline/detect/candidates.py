@@ -30,21 +30,30 @@ class Rejected:
     diameter_px: float = float("nan")
 
 
-def signal(image, polarity):
-    """Image with the targets bright: itself for bright discs, inverted for dark dots."""
-    return image if polarity == "bright" else 1.0 - image
+def polarity_sign(polarity):
+    """+1 for bright discs, -1 for dark dots: the sign of a target's contrast."""
+    return 1.0 if polarity == "bright" else -1.0
 
 
-def binary(sig, window_px, ratio):
-    """Pixels brighter than `ratio` x their local box mean (uint8 0/1)."""
+def local_mean(image, window_px):
+    """Box mean over `window_px`, computed at 1/4 scale (as good for a threshold, 16x cheaper)."""
     k = int(window_px) | 1
-    # The local mean on a 4x smaller image is as good for a threshold and 16x cheaper.
-    small = cv2.resize(sig, (max(sig.shape[1] // 4, 1), max(sig.shape[0] // 4, 1)),
+    small = cv2.resize(image, (max(image.shape[1] // 4, 1), max(image.shape[0] // 4, 1)),
                        interpolation=cv2.INTER_AREA)
     mean_small = cv2.blur(small, (max(k // 4, 3) | 1,) * 2, borderType=cv2.BORDER_REFLECT)
-    threshold = cv2.resize(ratio * mean_small + 0.01, (sig.shape[1], sig.shape[0]),
-                           interpolation=cv2.INTER_LINEAR)
-    return cv2.compare(sig, threshold, cv2.CMP_GT) // 255
+    return cv2.resize(mean_small, (image.shape[1], image.shape[0]),
+                      interpolation=cv2.INTER_LINEAR)
+
+
+def binary(image, window_px, ratio, polarity, floor=0.01):
+    """Target pixels (uint8 0/1) by a ratio test on the image itself: brighter than `ratio` x
+    the local mean (bright discs), or darker than the local mean / `ratio` (dark dots), with
+    a margin `floor` (linear units) against noise in the dark. Both tests are invariant to
+    the illumination, which scales pixel and mean alike."""
+    mean = local_mean(image, window_px)
+    if polarity == "bright":
+        return cv2.compare(image, ratio * mean + floor, cv2.CMP_GT) // 255
+    return cv2.compare(image, mean / ratio - floor, cv2.CMP_LT) // 255
 
 
 def components(mask, min_area, max_area, min_fill=0.35):

@@ -70,7 +70,7 @@ def quality_reason(fit, cfg):
     if not fit.ok:
         return fit.reason
     axes = fit.axes_px
-    contrast = fit.contrast
+    contrast = cand.polarity_sign(cfg.polarity) * fit.contrast
     if contrast <= 0:
         return "wrong polarity"
     top = max(abs(fit.inner), abs(fit.outer), 1e-9)
@@ -95,30 +95,31 @@ def _measure(sig, valid, candidate_centre, shape, cfg):
 def to_detection(fit, marker_id=None):
     axes = fit.axes_px
     return Detection(fit.centre, fit.std, marker_id, fit.diameter_px, float(axes[1] / axes[0]),
-                     float(fit.contrast), float(fit.relative_rms), float(fit.blur_px), fit.shape)
+                     abs(float(fit.contrast)), float(fit.relative_rms), float(fit.blur_px), fit.shape)
 
 
-def _surround_reason(sig, c):
-    levels = cand.surround(sig, c.centre, c.shape)
+def _surround_reason(image, c, sign):
+    levels = cand.surround(image, c.centre, c.shape)
     if levels is None:
         return "too close to the image border"
     core, ring, spread = levels
-    if core - ring <= 0:
-        return "not brighter than its surround"
+    if sign * (core - ring) <= 0:
+        return "not brighter than its surround" if sign > 0 else "not darker than its surround"
     # The surround of a disc is one flat level (the black square, or the paper of a dark
     # dot): its spread must be small against the disc's contrast.
-    if spread > 0.5 * (core - ring):
+    if spread > 0.5 * sign * (core - ring):
         return "surround not uniform (not a target disc)"
     return ""
 
 
-def find_discs(sig, valid, cfg, marker_mask=None):
-    """Fitted discs and rejections from candidates of the target-bright signal image;
-    candidates on `marker_mask` (ArUco markers read) are marker modules, not discs."""
+def find_discs(image, valid, cfg, marker_mask=None):
+    """Fitted discs and rejections from candidates of the (linear green) image; candidates on
+    `marker_mask` (ArUco markers read) are marker modules, not discs."""
     min_area = max(int(np.pi / 4 * (cfg.min_diameter_px * 0.6) ** 2), 3)
     max_area = int(np.pi / 4 * cfg.max_diameter_px ** 2 * 1.3)
     window = 2.5 * cfg.max_diameter_px
-    mask = cand.binary(sig, window, cfg.threshold_ratio)
+    mask = cand.binary(image, window, cfg.threshold_ratio, cfg.polarity)
+    sign = cand.polarity_sign(cfg.polarity)
     comps, rejected = cand.components(mask, min_area, max_area)
     fits = []
     for c in comps:
@@ -129,11 +130,11 @@ def find_discs(sig, valid, cfg, marker_mask=None):
         if not 0.75 < c.fill < 1.25:
             rejected.append(cand.Rejected(c.centre, "component not elliptical"))
             continue
-        reason = _surround_reason(sig, c)
+        reason = _surround_reason(image, c, sign)
         if reason:
             rejected.append(cand.Rejected(c.centre, reason))
             continue
-        fit, reason = _measure(sig, valid, c.centre, c.shape, cfg)
+        fit, reason = _measure(image, valid, c.centre, c.shape, cfg)
         if reason:
             rejected.append(cand.Rejected(fit.centre if fit.ok else c.centre, reason,
                                           fit.diameter_px if fit.ok else np.nan))
@@ -159,16 +160,17 @@ def _unique(fits, rejected):
 def detect(image, cfg, markers=True):
     """Detections of one image (array or GreenImage) under TargetsConfig `cfg`."""
     green = _as_green(image)
-    sig = cand.signal(green.data, cfg.polarity)
+    image = green.data
     found_markers = []
-    if markers and cfg.polarity == "bright":
+    # A dark sheet's markers are ordinary black-on-white ArUco markers, read alike.
+    if markers:
         dictionary = coded.get_dictionary(cfg.dictionary)
         found_markers, _ = coded.detect_markers(green.encoded8(), dictionary, cfg.min_marker_px,
                                                 cfg.marker_side, cfg.marker_offset)
     marker_mask = coded.marker_mask(green.shape, found_markers) if found_markers else None
-    fits, rejected = find_discs(sig, green.valid, cfg, marker_mask)
+    fits, rejected = find_discs(image, green.valid, cfg, marker_mask)
     result = Detections(green.shape, [], rejected, [])
-    fits = _fit_missing_coded(sig, green.valid, fits, found_markers, cfg, rejected)
+    fits = _fit_missing_coded(image, green.valid, fits, found_markers, cfg, rejected)
     uv = np.array([f.centre for f in fits]).reshape(-1, 2)
     diam = np.array([f.diameter_px for f in fits])
     pick, reasons = coded.assign_discs(found_markers, uv, diam)

@@ -6,6 +6,10 @@
   removed, scaled by the white level. Only the green photosites are measurements; `valid`
   marks them so the centre fit uses them alone (no demosaicing enters the geometry). The other
   sites hold the mean of their green neighbours, only for finding candidates and for ArUco.
+
+Every image is read as stored, in the sensor's pixel frame where the calibration lives: an EXIF
+orientation tag (cameras tag images shot upright) is ignored (`READ_AS_STORED`), and the RAW
+mosaic is never flipped. Report overlays and `fisheye rectify` read the same way.
 """
 
 from dataclasses import dataclass, field
@@ -20,6 +24,8 @@ RAW_SUFFIXES = {".nef", ".nrw", ".cr2", ".cr3", ".crw", ".arw", ".srf", ".sr2", 
                 ".rw2", ".raf", ".pef", ".srw", ".raw", ".rwl", ".3fr", ".iiq", ".erf", ".kdc",
                 ".dcr", ".mrw", ".x3f"}
 IMAGE_SUFFIXES = {".png", ".tif", ".tiff", ".jpg", ".jpeg", ".bmp"} | RAW_SUFFIXES
+# cv2.imread flag to OR in everywhere: without it OpenCV rotates images by their EXIF tag.
+READ_AS_STORED = cv2.IMREAD_IGNORE_ORIENTATION
 
 
 @dataclass(frozen=True)
@@ -84,7 +90,7 @@ def read_green(path):
         raise InputError(f"{path}: image not found")
     if path.suffix.lower() in RAW_SUFFIXES:
         return _read_raw(path)
-    a = cv2.imread(str(path), cv2.IMREAD_ANYDEPTH | cv2.IMREAD_ANYCOLOR)
+    a = cv2.imread(str(path), cv2.IMREAD_ANYDEPTH | cv2.IMREAD_ANYCOLOR | READ_AS_STORED)
     if a is None:
         raise InputError(f"{path}: cannot decode the image; use PNG, TIFF, JPEG or camera RAW")
     image = from_array(a)

@@ -17,10 +17,10 @@ class Guided:
     missing: list
 
 
-def guide(detections, approx_ids, approx_uv, signal, valid, cfg):
+def guide(detections, approx_ids, approx_uv, image, valid, cfg):
     """Measure each listed target: the accepted detection within `cfg.guide_gate_px` of its
-    approximate position, else a disc fit started there; `signal` is the target-bright image
-    (detect.candidates.signal), `valid` its sample mask or None."""
+    approximate position, else a disc fit started there; `image` is the linear green image,
+    `valid` its sample mask or None."""
     uv_det = detections.uv_px
     approx_uv = np.asarray(approx_uv, float).reshape(-1, 2)
     gate = cfg.guide_gate_px
@@ -37,7 +37,7 @@ def guide(detections, approx_ids, approx_uv, signal, valid, cfg):
             used.add(near[0])
             found.append((pid, detections.accepted[near[0]]))
             continue
-        fit = fit_disc(signal, uv, shape_from_axes(start_d / 2, start_d / 2, 0.0), valid=valid)
+        fit = fit_disc(image, uv, shape_from_axes(start_d / 2, start_d / 2, 0.0), valid=valid)
         reason = quality_reason(fit, cfg)
         if not reason and np.hypot(*(fit.centre - uv)) > gate:
             reason = "disc found outside the guide gate"

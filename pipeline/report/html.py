@@ -8,6 +8,7 @@ import cv2
 import numpy as np
 
 from pipeline.camera import EXTERIOR_NAMES, pixel_to_image_mm
+from pipeline.detect.imageio import READ_AS_STORED
 from pipeline.io import atomic_write
 from pipeline.report import figures, tables
 from pipeline.report.residuals import compute_residuals
@@ -36,7 +37,7 @@ def _figure(fig, caption):
 
 
 def _thumbnail(path, max_side=900):
-    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    image = cv2.imread(str(path), cv2.IMREAD_COLOR | READ_AS_STORED)
     if image is None:
         return None
     scale = max_side / max(image.shape[:2])

@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 
 from pipeline.camera import Camera, angles_from_matrix, rotation_matrix
+from pipeline.detect.imageio import READ_AS_STORED
 from pipeline.errors import InputError
 
 INTERPOLATIONS = {"linear": cv2.INTER_LINEAR, "cubic": cv2.INTER_CUBIC,
@@ -143,7 +144,9 @@ class _TableCache:
 
 
 def _rectify_one(source, cameras, cache, view, out_dir, interpolation, transparent, sidecar):
-    image = cv2.imread(str(source), cv2.IMREAD_UNCHANGED)
+    # As stored, in the sensor frame the camera was calibrated in (UNCHANGED already ignores
+    # the EXIF orientation; READ_AS_STORED says so).
+    image = cv2.imread(str(source), cv2.IMREAD_UNCHANGED | READ_AS_STORED)
     if image is None:
         return RectifyResult(source, None, "not a readable image")
     camera = cameras.for_image(source.stem)

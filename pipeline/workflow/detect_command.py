@@ -27,7 +27,6 @@ import numpy as np
 from pipeline import config, io
 from pipeline.camera import Camera
 from pipeline.detect import overlay
-from pipeline.detect.candidates import signal
 from pipeline.detect.detector import detect
 from pipeline.detect.imageio import IMAGE_SUFFIXES, read_green
 from pipeline.errors import InputError, PipelineError
@@ -121,7 +120,7 @@ def _measure(name, green, job):
         from pipeline.match.guided import guide
 
         ids_in, uv_in = job.approximate.get(name, ((), np.zeros((0, 2))))
-        guided = guide(det, ids_in, uv_in, signal(green.data, cfg.targets.polarity),
+        guided = guide(det, ids_in, uv_in, green.data,
                        green.valid, cfg.targets)
         pairs = guided.found
         message = "; ".join(f"{pid} {why}" for pid, why in guided.missing[:20])

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from pipeline.detect.candidates import signal
 from pipeline.detect.ellipse import fit_disc
 from pipeline.detect.imageio import from_array
 from tests.detect.disc_render import homography, render
@@ -27,7 +26,7 @@ def fit_errors(rng, n, polarity="bright", **case):
     errs, stds = [], []
     for _ in range(n):
         img, truth, shape, start = disc_case(rng, polarity=polarity, **case)
-        fit = fit_disc(signal(img.data, polarity), start, shape)
+        fit = fit_disc(img.data, start, shape)
         assert fit.ok, fit.reason
         errs.append(fit.centre - truth)
         stds.append(fit.std)

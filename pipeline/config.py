@@ -58,6 +58,8 @@ class TargetsConfig:
                                  "the two", min=0.0, max=1.0)
     max_fit_rms: float = option(0.12, "disc model fit residual RMS relative to the contrast",
                                 min=0.001)
+    max_side_rms: float = option(0.13, "the same on the worst of 8 sides of the disc (partly "
+                                 "hidden, clipped, or not an ellipse)", min=0.001)
     min_marker_px: float = option(12.0, "smallest ArUco marker side decoded", min=4.0,
                                   unit="px")
     match_gate: float = option(4.0, "gate of uncoded matching in resection residual RMS",

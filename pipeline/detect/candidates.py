@@ -11,6 +11,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from pipeline.detect.ellipse import disc_inside
+
 
 @dataclass(frozen=True)
 class Candidate:
@@ -56,14 +58,18 @@ def binary(image, window_px, ratio, polarity, floor=0.01):
     return cv2.compare(image, mean / ratio - floor, cv2.CMP_LT) // 255
 
 
-def components(mask, min_area, max_area, min_fill=0.35):
+def components(mask, min_area, max_area, min_fill=0.35, lit=None):
     """Candidates from a binary mask, filtered by area and bounding-box fill; also rejections
-    of components that are target-sized but the wrong shape."""
+    of components that are target-sized but the wrong shape. Components outside the
+    LitRegion `lit` (sensor noise around a fisheye's image circle) are dropped unrecorded,
+    before any per-component work."""
     n, labels, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
     stats, cents = stats[1:], cents[1:]
     area = stats[:, cv2.CC_STAT_AREA]
     w, h = stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT]
     sized = (area >= min_area) & (area <= max_area)
+    if lit is not None:
+        sized[sized] = lit.distance_px(cents[sized]) > 0
     fill = area / np.maximum(w * h, 1)
     keep = sized & (fill >= min_fill)
     out, rejected = [], []
@@ -87,24 +93,35 @@ def components(mask, min_area, max_area, min_fill=0.35):
     return out, rejected
 
 
-def surround(sig, centre, shape, inner=1.3, outer=1.75):
-    """Levels of the disc core and of a ring around it: (core mean, ring mean, ring spread)
-    with the spread 2.56 x the ring's std (the 10-90 % range of a normal spread), or None
-    if the ring leaves the image."""
-    h, w = sig.shape
+def surround(image, centre, shape, inner=1.3, outer=1.75, min_ring=0.6):
+    """Levels of the disc core and of a ring around it: (core mean, ring mean, ring spread),
+    or None if the disc or most of the ring lies outside the image.
+
+    The spread is 2.56 x the std of the ring about a plane fitted to it (the 10-90 % range of
+    a normal spread): light falling off across the ring is not texture. A ring cut by the
+    image border is used where it is inside, if that is at least `min_ring` of it."""
+    h, w = image.shape
     semi = 1.0 / np.sqrt(np.linalg.eigvalsh(shape).min())
     half = int(np.ceil(outer * semi)) + 1
     u0, v0 = int(round(centre[0])), int(round(centre[1]))
-    if u0 - half < 0 or v0 - half < 0 or u0 + half >= w or v0 + half >= h:
+    x_lo, x_hi = max(u0 - half, 0), min(u0 + half + 1, w)
+    y_lo, y_hi = max(v0 - half, 0), min(v0 + half + 1, h)
+    if not (x_lo < u0 < x_hi - 1 and y_lo < v0 < y_hi - 1):
         return None
-    ys, xs = np.mgrid[v0 - half:v0 + half + 1, u0 - half:u0 + half + 1]
+    ys, xs = np.mgrid[y_lo:y_hi, x_lo:x_hi]
     px, py = xs - centre[0], ys - centre[1]
     rho2 = shape[0, 0] * px * px + 2 * shape[0, 1] * px * py + shape[1, 1] * py * py
-    patch = sig[v0 - half:v0 + half + 1, u0 - half:u0 + half + 1]
-    ring = patch[(rho2 > inner * inner) & (rho2 < outer * outer)]
+    patch = image[y_lo:y_hi, x_lo:x_hi]
+    in_ring = (rho2 > inner * inner) & (rho2 < outer * outer)
+    full_ring = np.pi * (outer * outer - inner * inner) / np.sqrt(np.linalg.det(shape))
+    if in_ring.sum() < max(min_ring * full_ring, 6) or not disc_inside(image.shape, centre,
+                                                                        shape, 1.0):
+        return None
+    ring = patch[in_ring]
     core = patch[rho2 < 0.3]
     if core.size == 0:
         core = patch.ravel()[[rho2.argmin()]]
-    if ring.size < 6:
-        return None
-    return float(core.mean()), float(ring.mean()), 2.56 * float(ring.std())
+    design = np.c_[np.ones(ring.size), px[in_ring], py[in_ring]]
+    coef, *_ = np.linalg.lstsq(design, ring, rcond=None)
+    return float(core.mean()), float(ring.mean()), 2.56 * float(np.std(ring - design @ coef))
+

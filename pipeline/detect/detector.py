@@ -15,6 +15,7 @@ from pipeline.detect import candidates as cand
 from pipeline.detect import coded
 from pipeline.detect.ellipse import fit_disc
 from pipeline.detect.imageio import GreenImage, from_array
+from pipeline.detect.lit import LitRegion, lit_region
 
 
 @dataclass(frozen=True)
@@ -41,6 +42,7 @@ class Detections:
     rejected: list
     markers: list
     marker_rejections: list = field(default_factory=list)  # (Marker, reason)
+    lit: LitRegion | None = field(default=None, repr=False)
 
     @property
     def uv_px(self):
@@ -61,6 +63,9 @@ class Detections:
                 "markers": len(self.markers), "markers_rejected": len(self.marker_rejections)}
 
 
+NEGATIVE_LEVEL = 0.05  # of the contrast: noise and JPEG undershoot at dark levels
+
+
 def _as_green(image):
     return image if isinstance(image, GreenImage) else from_array(image)
 
@@ -76,25 +81,37 @@ def quality_reason(fit, cfg):
     top = max(abs(fit.inner), abs(fit.outer), 1e-9)
     if contrast / top < cfg.min_contrast:
         return "contrast too low"
+    # Linear intensities are not negative: a fit that needs a negative level bends the model
+    # around something that is not one disc on one surround (an occluding edge, a clip).
+    if min(fit.inner, fit.outer) < -NEGATIVE_LEVEL * contrast:
+        return "levels impossible (partly hidden or clipped, or not a disc)"
     if fit.relative_rms > cfg.max_fit_rms:
         return "disc model does not fit (partly hidden, glare or not a disc)"
+    if fit.side_rms > cfg.max_side_rms:
+        return "disc model does not fit on one side (partly hidden or clipped, or not a disc)"
     if not cfg.min_diameter_px <= fit.diameter_px <= cfg.max_diameter_px:
         return "size out of range"
-    if axes[1] < cfg.min_axis_ratio * axes[0]:
+    minor, major = axes  # DiscFit.axes_px is (minor, major)
+    if minor < cfg.min_axis_ratio * major:
         return "too elongated"
-    if fit.blur_px > max(0.5 * axes[1], 1.5):
+    if fit.blur_px > max(0.5 * minor, 1.5):
         return "edge too blurred for its size"
     return ""
 
 
-def _measure(sig, valid, candidate_centre, shape, cfg):
-    fit = fit_disc(sig, candidate_centre, shape, valid=valid)
-    return fit, quality_reason(fit, cfg)
+def measure(image, valid, centre, shape, cfg, lit=None):
+    """Disc fit started at `centre` with ellipse `shape`, and why it is not a target ('' if
+    it is one); `lit` (LitRegion) flags discs that may be clipped by the image circle."""
+    fit = fit_disc(image, centre, shape, valid=valid)
+    reason = quality_reason(fit, cfg)
+    if not reason and lit is not None and lit.clipped(fit.centre, 0.5 * fit.axes_px[1])[0]:
+        reason = "clipped by the image circle (next to the unlit part of the image)"
+    return fit, reason
 
 
 def to_detection(fit, marker_id=None):
     axes = fit.axes_px
-    return Detection(fit.centre, fit.std, marker_id, fit.diameter_px, float(axes[1] / axes[0]),
+    return Detection(fit.centre, fit.std, marker_id, fit.diameter_px, float(axes[0] / axes[1]),
                      abs(float(fit.contrast)), float(fit.relative_rms), float(fit.blur_px), fit.shape)
 
 
@@ -112,15 +129,16 @@ def _surround_reason(image, c, sign):
     return ""
 
 
-def find_discs(image, valid, cfg, marker_mask=None):
+def find_discs(image, valid, cfg, marker_mask=None, lit=None):
     """Fitted discs and rejections from candidates of the (linear green) image; candidates on
-    `marker_mask` (ArUco markers read) are marker modules, not discs."""
+    `marker_mask` (ArUco markers read) are marker modules, not discs; `lit` (LitRegion)
+    skips candidates outside the image circle and flags discs clipped by it."""
     min_area = max(int(np.pi / 4 * (cfg.min_diameter_px * 0.6) ** 2), 3)
     max_area = int(np.pi / 4 * cfg.max_diameter_px ** 2 * 1.3)
     window = 2.5 * cfg.max_diameter_px
     mask = cand.binary(image, window, cfg.threshold_ratio, cfg.polarity)
     sign = cand.polarity_sign(cfg.polarity)
-    comps, rejected = cand.components(mask, min_area, max_area)
+    comps, rejected = cand.components(mask, min_area, max_area, lit=lit)
     fits = []
     for c in comps:
         u, v = np.round(c.centre).astype(int)
@@ -134,7 +152,7 @@ def find_discs(image, valid, cfg, marker_mask=None):
         if reason:
             rejected.append(cand.Rejected(c.centre, reason))
             continue
-        fit, reason = _measure(image, valid, c.centre, c.shape, cfg)
+        fit, reason = measure(image, valid, c.centre, c.shape, cfg, lit)
         if reason:
             rejected.append(cand.Rejected(fit.centre if fit.ok else c.centre, reason,
                                           fit.diameter_px if fit.ok else np.nan))
@@ -168,9 +186,10 @@ def detect(image, cfg, markers=True):
         found_markers, _ = coded.detect_markers(green.encoded8(), dictionary, cfg.min_marker_px,
                                                 cfg.marker_side, cfg.marker_offset)
     marker_mask = coded.marker_mask(green.shape, found_markers) if found_markers else None
-    fits, rejected = find_discs(image, green.valid, cfg, marker_mask)
-    result = Detections(green.shape, [], rejected, [])
-    fits = _fit_missing_coded(image, green.valid, fits, found_markers, cfg, rejected)
+    lit = lit_region(image, 2.5 * cfg.max_diameter_px)
+    fits, rejected = find_discs(image, green.valid, cfg, marker_mask, lit)
+    result = Detections(green.shape, [], rejected, [], lit=lit)
+    fits = _fit_missing_coded(image, green.valid, fits, found_markers, cfg, rejected, lit)
     uv = np.array([f.centre for f in fits]).reshape(-1, 2)
     diam = np.array([f.diameter_px for f in fits])
     pick, reasons = coded.assign_discs(found_markers, uv, diam)
@@ -185,7 +204,7 @@ def detect(image, cfg, markers=True):
     return result
 
 
-def _fit_missing_coded(sig, valid, fits, markers, cfg, rejected):
+def _fit_missing_coded(image, valid, fits, markers, cfg, rejected, lit):
     """A marker whose disc no candidate found: fit the disc at the marker's prediction."""
     uv = np.array([f.centre for f in fits]).reshape(-1, 2)
     added = []
@@ -195,7 +214,7 @@ def _fit_missing_coded(sig, valid, fits, markers, cfg, rejected):
         centre, shape = m.disc_prediction()
         if not np.all(np.isfinite(centre)):
             continue
-        fit, reason = _measure(sig, valid, centre, shape, cfg)
+        fit, reason = measure(image, valid, centre, shape, cfg, lit)
         if reason:
             rejected.append(cand.Rejected(centre, f"disc of marker {m.marker_id}: {reason}"))
             continue

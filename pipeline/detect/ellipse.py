@@ -27,6 +27,10 @@ import numpy as np
 from scipy.special import ndtr
 
 SQRT_2PI = np.sqrt(2.0 * np.pi)
+# Angular sectors of the residual test: a disc partly hidden behind an edge, clipped by the
+# image circle or the sheet edge, or a shape that is no ellipse (a ring segment, a letter)
+# leaves its misfit on some sides only, where the mean over the window dilutes it.
+SECTORS = 8
 # The fit's own std misses what the model cannot see: the eccentricity of the disc image,
 # the model's misfit of small blurred discs, aliasing. Added in quadrature; on the full-size
 # synthetic block it makes the normalised errors (error / std) about 1 (bench_detect).
@@ -48,6 +52,7 @@ class DiscFit:
     rms: float                  # weighted residual RMS
     n_pixels: int
     iterations: int
+    side_rms: float = np.nan    # largest residual RMS of one of SECTORS sides, over |contrast|
 
     @property
     def contrast(self):
@@ -55,7 +60,7 @@ class DiscFit:
 
     @property
     def axes_px(self):
-        """Full axis lengths (major, minor) in px."""
+        """Full axis lengths (minor, major) in px."""
         w = np.linalg.eigvalsh(self.shape)
         return 2.0 / np.sqrt(np.clip(w[::-1], 1e-12, None)) if w.min() > 0 else np.array([0., 0.])
 
@@ -73,6 +78,15 @@ def shape_from_axes(a_px, b_px, angle_rad):
     c, s = np.cos(angle_rad), np.sin(angle_rad)
     rot = np.array([[c, -s], [s, c]])
     return rot @ np.diag([1.0 / a_px**2, 1.0 / b_px**2]) @ rot.T
+
+
+def disc_inside(image_shape, centre, shape, margin_px):
+    """True if the ellipse p^T A p = 1 at `centre`, grown by `margin_px`, lies in the image."""
+    # Half extents of an ellipse along u and v: the root of the diagonal of A^-1.
+    ext = np.sqrt(np.diag(np.linalg.inv(shape))) + margin_px
+    h, w = image_shape
+    return bool(centre[0] - ext[0] >= -0.5 and centre[0] + ext[0] <= w - 0.5
+                and centre[1] - ext[1] >= -0.5 and centre[1] + ext[1] <= h - 0.5)
 
 
 def semi_minor(shape):
@@ -108,7 +122,8 @@ def _window(image, valid, centre, shape, window, band_px):
         keep &= np.abs(rho - 1.0) < band
     if valid is not None:
         keep &= valid[y_lo:y_hi, x_lo:x_hi]
-    touches = (x_lo == 0 or y_lo == 0 or x_hi == w or y_hi == h) and half > 2
+    # A window cut by the border is fine while the disc and its edge are inside it.
+    touches = not disc_inside(image.shape, centre, shape, 0.5 * band_px)
     return (xs[keep].astype(float), ys[keep].astype(float),
             image[y_lo:y_hi, x_lo:x_hi][keep].astype(float), semi, touches, banded)
 
@@ -172,7 +187,7 @@ def fit_disc(image, centre, shape, *, valid=None, blur_px=0.7, window=1.7, max_i
             return _failed("window outside the image", start, shape)
         xs, ys, values, semi, touches, banded = win
         if touches:
-            return _failed("window cut by the image border", start, shape)
+            return _failed("disc cut by the image border", start, shape)
         if values.size < 12:
             return _failed("too few pixels", start, shape)
         if theta is None:
@@ -200,12 +215,31 @@ def fit_disc(image, centre, shape, *, valid=None, blur_px=0.7, window=1.7, max_i
     var = np.diag(cov)[:2]
     std = np.sqrt(np.clip(var, 0.0, None) + STD_FLOOR_PX**2)
     fit = DiscFit(True, "", theta[:2].copy(), std, shape, float(theta[6] + theta[7]),
-                  float(theta[6]), float(theta[5]), float(np.sqrt(sigma2)), int(values.size), it)
+                  float(theta[6]), float(theta[5]), float(np.sqrt(sigma2)), int(values.size), it,
+                  _side_rms(theta, xs, ys, values, semi))
     if not np.all(np.isfinite(var)) or np.any(var <= 0):
         return _replace(fit, "centre not determined by the fit")
     if np.hypot(*(fit.centre - start)) > 0.5 * semi + 1.0:
         return _replace(fit, "centre moved away from the candidate")
     return fit
+
+
+def _side_rms(theta, xs, ys, values, semi):
+    """Largest RMS of the unweighted residuals over one of SECTORS angular sectors of the
+    window (angles in the disc's own, circular frame), relative to the contrast. Small
+    windows get fewer sectors (at least 16 samples each), so noise does not pose as misfit."""
+    n_sectors = int(np.clip(values.size // 16, 4, SECTORS))
+    value, _ = _model(theta, xs, ys, semi, theta[:2], need_jacobian=False)
+    res = values - value
+    shape = np.array([[theta[2], theta[3]], [theta[3], theta[4]]])
+    root = np.linalg.cholesky(shape)  # A = L L^T: L^T p is on the unit circle at the rim
+    px, py = xs - theta[0], ys - theta[1]
+    angle = np.arctan2(root[1, 1] * py, root[0, 0] * px + root[1, 0] * py)
+    sector = ((angle + np.pi) * (n_sectors / (2 * np.pi))).astype(int) % n_sectors
+    count = np.bincount(sector, minlength=n_sectors)
+    sq = np.bincount(sector, res * res, minlength=n_sectors)
+    rms = np.sqrt(sq[count > 0] / count[count > 0])
+    return float(rms.max() / max(abs(theta[7]), 1e-12))
 
 
 def _start(xs, ys, values, centre, shape, blur_px):
@@ -273,4 +307,4 @@ def _gauss_newton(theta, free, xs, ys, values, semi, max_iter, tol_px, huber):
 
 def _replace(fit, reason):
     return DiscFit(False, reason, fit.centre, fit.std, fit.shape, fit.inner, fit.outer,
-                   fit.blur_px, fit.rms, fit.n_pixels, fit.iterations)
+                   fit.blur_px, fit.rms, fit.n_pixels, fit.iterations, fit.side_rms)

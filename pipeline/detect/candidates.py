@@ -37,14 +37,12 @@ def polarity_sign(polarity):
     return 1.0 if polarity == "bright" else -1.0
 
 
-def local_mean(image, window_px):
-    """Box mean over `window_px`, computed at 1/4 scale (as good for a threshold, 16x cheaper)."""
+def _small_mean(image, window_px):
+    """Box mean over `window_px` at 1/4 scale (as good for a threshold and 16x cheaper)."""
     k = int(window_px) | 1
     small = cv2.resize(image, (max(image.shape[1] // 4, 1), max(image.shape[0] // 4, 1)),
                        interpolation=cv2.INTER_AREA)
-    mean_small = cv2.blur(small, (max(k // 4, 3) | 1,) * 2, borderType=cv2.BORDER_REFLECT)
-    return cv2.resize(mean_small, (image.shape[1], image.shape[0]),
-                      interpolation=cv2.INTER_LINEAR)
+    return cv2.blur(small, (max(k // 4, 3) | 1,) * 2, borderType=cv2.BORDER_REFLECT)
 
 
 def binary(image, window_px, ratio, polarity, floor=0.01):
@@ -52,10 +50,12 @@ def binary(image, window_px, ratio, polarity, floor=0.01):
     the local mean (bright discs), or darker than the local mean / `ratio` (dark dots), with
     a margin `floor` (linear units) against noise in the dark. Both tests are invariant to
     the illumination, which scales pixel and mean alike."""
-    mean = local_mean(image, window_px)
-    if polarity == "bright":
-        return cv2.compare(image, ratio * mean + floor, cv2.CMP_GT) // 255
-    return cv2.compare(image, mean / ratio - floor, cv2.CMP_LT) // 255
+    mean = _small_mean(image, window_px)
+    bright = polarity == "bright"
+    threshold = ratio * mean + floor if bright else mean / ratio - floor
+    threshold = cv2.resize(threshold, (image.shape[1], image.shape[0]),
+                           interpolation=cv2.INTER_LINEAR)
+    return cv2.compare(image, threshold, cv2.CMP_GT if bright else cv2.CMP_LT) // 255
 
 
 def components(mask, min_area, max_area, min_fill=0.35, lit=None):
@@ -101,19 +101,22 @@ def surround(image, centre, shape, inner=1.3, outer=1.75, min_ring=0.6):
     a normal spread): light falling off across the ring is not texture. A ring cut by the
     image border is used where it is inside, if that is at least `min_ring` of it."""
     h, w = image.shape
-    semi = 1.0 / np.sqrt(np.linalg.eigvalsh(shape).min())
+    a11, a12, a22 = shape[0, 0], shape[0, 1], shape[1, 1]
+    det = a11 * a22 - a12 * a12
+    # Semi-major axis: 1 / sqrt of the smaller eigenvalue of the 2x2 A.
+    semi = 1.0 / np.sqrt(0.5 * (a11 + a22) - np.sqrt(0.25 * (a11 - a22) ** 2 + a12 * a12))
     half = int(np.ceil(outer * semi)) + 1
     u0, v0 = int(round(centre[0])), int(round(centre[1]))
     x_lo, x_hi = max(u0 - half, 0), min(u0 + half + 1, w)
     y_lo, y_hi = max(v0 - half, 0), min(v0 + half + 1, h)
     if not (x_lo < u0 < x_hi - 1 and y_lo < v0 < y_hi - 1):
         return None
-    ys, xs = np.mgrid[y_lo:y_hi, x_lo:x_hi]
-    px, py = xs - centre[0], ys - centre[1]
-    rho2 = shape[0, 0] * px * px + 2 * shape[0, 1] * px * py + shape[1, 1] * py * py
+    px = np.arange(x_lo, x_hi) - centre[0]
+    py = (np.arange(y_lo, y_hi) - centre[1])[:, None]
+    rho2 = a11 * px * px + 2 * a12 * px * py + a22 * py * py
     patch = image[y_lo:y_hi, x_lo:x_hi]
     in_ring = (rho2 > inner * inner) & (rho2 < outer * outer)
-    full_ring = np.pi * (outer * outer - inner * inner) / np.sqrt(np.linalg.det(shape))
+    full_ring = np.pi * (outer * outer - inner * inner) / np.sqrt(det)
     if in_ring.sum() < max(min_ring * full_ring, 6) or not disc_inside(image.shape, centre,
                                                                         shape, 1.0):
         return None
@@ -121,7 +124,7 @@ def surround(image, centre, shape, inner=1.3, outer=1.75, min_ring=0.6):
     core = patch[rho2 < 0.3]
     if core.size == 0:
         core = patch.ravel()[[rho2.argmin()]]
-    design = np.c_[np.ones(ring.size), px[in_ring], py[in_ring]]
-    coef, *_ = np.linalg.lstsq(design, ring, rcond=None)
+    rows, cols = np.nonzero(in_ring)
+    design = np.stack([np.ones(ring.size), px[cols], py[rows, 0]], axis=1)
+    coef = np.linalg.solve(design.T @ design + 1e-9 * np.eye(3), design.T @ ring)
     return float(core.mean()), float(ring.mean()), 2.56 * float(np.std(ring - design @ coef))
-

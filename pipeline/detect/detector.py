@@ -112,7 +112,8 @@ def measure(image, valid, centre, shape, cfg, lit=None):
 def to_detection(fit, marker_id=None):
     axes = fit.axes_px
     return Detection(fit.centre, fit.std, marker_id, fit.diameter_px, float(axes[0] / axes[1]),
-                     abs(float(fit.contrast)), float(fit.relative_rms), float(fit.blur_px), fit.shape)
+                     abs(float(fit.contrast)), float(fit.relative_rms), float(fit.blur_px),
+                     fit.shape)
 
 
 def _surround_reason(image, c, sign):
@@ -179,14 +180,15 @@ def detect(image, cfg, markers=True):
     """Detections of one image (array or GreenImage) under TargetsConfig `cfg`."""
     green = _as_green(image)
     image = green.data
+    lit = lit_region(image, 2.5 * cfg.max_diameter_px)
     found_markers = []
     # A dark sheet's markers are ordinary black-on-white ArUco markers, read alike.
     if markers:
         dictionary = coded.get_dictionary(cfg.dictionary)
-        found_markers, _ = coded.detect_markers(green.encoded8(), dictionary, cfg.min_marker_px,
-                                                cfg.marker_side, cfg.marker_offset)
+        found_markers, _ = coded.detect_markers(lit.blank_unlit(green.encoded8()), dictionary,
+                                                cfg.min_marker_px, cfg.marker_side,
+                                                cfg.marker_offset)
     marker_mask = coded.marker_mask(green.shape, found_markers) if found_markers else None
-    lit = lit_region(image, 2.5 * cfg.max_diameter_px)
     fits, rejected = find_discs(image, green.valid, cfg, marker_mask, lit)
     result = Detections(green.shape, [], rejected, [], lit=lit)
     fits = _fit_missing_coded(image, green.valid, fits, found_markers, cfg, rejected, lit)

@@ -83,7 +83,8 @@ def shape_from_axes(a_px, b_px, angle_rad):
 def disc_inside(image_shape, centre, shape, margin_px):
     """True if the ellipse p^T A p = 1 at `centre`, grown by `margin_px`, lies in the image."""
     # Half extents of an ellipse along u and v: the root of the diagonal of A^-1.
-    ext = np.sqrt(np.diag(np.linalg.inv(shape))) + margin_px
+    det = shape[0, 0] * shape[1, 1] - shape[0, 1] ** 2
+    ext = np.sqrt(np.array([shape[1, 1], shape[0, 0]]) / det) + margin_px
     h, w = image_shape
     return bool(centre[0] - ext[0] >= -0.5 and centre[0] + ext[0] <= w - 0.5
                 and centre[1] - ext[1] >= -0.5 and centre[1] + ext[1] <= h - 0.5)

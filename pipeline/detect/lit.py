@@ -37,6 +37,18 @@ class LitRegion:
         row = np.clip((uv[:, 1] / SCALE).astype(int), 0, h - 1)
         return self.distance_small[row, col] * SCALE
 
+    def blank_unlit(self, image8):
+        """A copy of an 8-bit image with the unlit part set to 0: the sensor noise there
+        would give ArUco thousands of contours to test."""
+        if self.everywhere:
+            return image8
+        h, w = image8.shape
+        unlit = cv2.resize((self.distance_small == 0).astype(np.uint8), (w, h),
+                           interpolation=cv2.INTER_NEAREST)
+        out = image8.copy()
+        out[unlit.view(bool)] = 0
+        return out
+
     def clipped(self, uv_px, semi_major_px):
         """True where a disc of `semi_major_px` at `uv_px` may reach the unlit part."""
         return self.distance_px(uv_px) < np.asarray(semi_major_px) + MARGIN_PX

@@ -120,10 +120,10 @@ def _measure(name, green, job):
         from pipeline.match.guided import guide
 
         ids_in, uv_in = job.approximate.get(name, ((), np.zeros((0, 2))))
-        guided = guide(det, ids_in, uv_in, green.data,
-                       green.valid, cfg.targets)
+        guided = guide(det, ids_in, uv_in, green.data, green.valid, cfg.targets)
         pairs = guided.found
-        message = "; ".join(f"{pid} {why}" for pid, why in guided.missing[:20])
+        # Every listed target not measured, with its reason (detections.csv).
+        message = "; ".join(f"{pid} {why}" for pid, why in guided.missing)
         ids = [None] * len(det.accepted)
         status = ["not listed"] * len(det.accepted)
         index = {id(d): k for k, d in enumerate(det.accepted)}

@@ -22,6 +22,7 @@ targets:
   threshold_ratio: 1.3  # candidate pixels exceed this x their local mean (bright; dark dots: below the mean / this)
   min_contrast: 0.25  # disc-to-surround contrast relative to the brighter of the two
   max_fit_rms: 0.12  # disc model fit residual RMS relative to the contrast
+  max_side_rms: 0.13  # the same on the worst of 8 sides of the disc (partly hidden, clipped, or not an ellipse)
   min_marker_px: 12.0  # smallest ArUco marker side decoded [px]
   match_gate: 4.0  # gate of uncoded matching in resection residual RMS
   min_coded: 6  # coded targets an image needs for its resection

@@ -106,6 +106,10 @@ def measure(image, valid, centre, shape, cfg, lit=None):
     reason = quality_reason(fit, cfg)
     if not reason and lit is not None and lit.clipped(fit.centre, 0.5 * fit.axes_px[1])[0]:
         reason = "clipped by the image circle (next to the unlit part of the image)"
+    if not reason:
+        # Again around the fitted ellipse: a fit started from a guide or a marker had no
+        # candidate test, and the remainder of a partly hidden disc has the edge beside it.
+        reason = surround_reason(image, fit.centre, fit.shape, cand.polarity_sign(cfg.polarity))
     return fit, reason
 
 
@@ -116,8 +120,9 @@ def to_detection(fit, marker_id=None):
                      fit.shape)
 
 
-def _surround_reason(image, c, sign):
-    levels = cand.surround(image, c.centre, c.shape)
+def surround_reason(image, centre, shape, sign):
+    """Why the ring around an ellipse is not a target's surround ('' if it is one)."""
+    levels = cand.surround(image, centre, shape)
     if levels is None:
         return "too close to the image border"
     core, ring, spread = levels
@@ -149,7 +154,7 @@ def find_discs(image, valid, cfg, marker_mask=None, lit=None):
         if not 0.75 < c.fill < 1.25:
             rejected.append(cand.Rejected(c.centre, "component not elliptical"))
             continue
-        reason = _surround_reason(image, c, sign)
+        reason = surround_reason(image, c.centre, c.shape, sign)
         if reason:
             rejected.append(cand.Rejected(c.centre, reason))
             continue

@@ -52,3 +52,29 @@ def test_unreadable_image_is_input_error(tmp_path):
         read_green(tmp_path / "x.png")
     with pytest.raises(InputError, match="not found"):
         read_green(tmp_path / "missing.jpg")
+
+
+def _jpeg_with_orientation(gray8, orientation):
+    """JPEG bytes with an EXIF APP1 segment holding only the orientation tag (0x0112)."""
+    ok, buf = cv2.imencode(".jpg", gray8, [cv2.IMWRITE_JPEG_QUALITY, 95])
+    tiff = (b"II*\x00" + (8).to_bytes(4, "little") + (1).to_bytes(2, "little")
+            + (0x0112).to_bytes(2, "little") + (3).to_bytes(2, "little")
+            + (1).to_bytes(4, "little") + orientation.to_bytes(2, "little") + b"\x00\x00"
+            + (0).to_bytes(4, "little"))
+    payload = b"Exif\x00\x00" + tiff
+    app1 = b"\xff\xe1" + (len(payload) + 2).to_bytes(2, "big") + payload
+    data = buf.tobytes()
+    return data[:2] + app1 + data[2:]
+
+
+def test_exif_orientation_is_ignored(tmp_path):
+    """A camera tags an upright shot with orientation 6 (rotate 90 degrees): calibration
+    lives in the sensor's pixel frame, so the image is read as stored."""
+    gray = np.zeros((30, 50), np.uint8)
+    gray[5:10, 30:45] = 255
+    path = tmp_path / "tagged.jpg"
+    path.write_bytes(_jpeg_with_orientation(gray, 6))
+    assert cv2.imread(str(path), cv2.IMREAD_GRAYSCALE).shape == (50, 30)  # OpenCV rotates
+    img = read_green(path)
+    assert img.shape == (30, 50)
+    assert img.data[7, 37] > 0.8 and img.data[20, 10] < 0.05

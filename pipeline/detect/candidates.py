@@ -93,7 +93,7 @@ def components(mask, min_area, max_area, min_fill=0.35, lit=None):
     return out, rejected
 
 
-MAX_LIGHT_CHANGE = 0.3  # of the ring's level: the most uneven light across a surround ring
+MAX_LIGHT_CHANGE = 1.0  # x the ring's level: the most uneven light (glare) across a ring
 
 
 def surround(image, centre, shape, inner=1.3, outer=1.75, min_ring=0.6):
@@ -102,8 +102,9 @@ def surround(image, centre, shape, inner=1.3, outer=1.75, min_ring=0.6):
 
     The spread is 2.56 x the std of the ring about a plane fitted to it (the 10-90 % range of
     a normal spread): light falling off across the ring is not texture, while a plane
-    changing by more than MAX_LIGHT_CHANGE across the ring is not light and is not removed. A ring cut by the
-    image border is used where it is inside, if that is at least `min_ring` of it."""
+    changing by more than MAX_LIGHT_CHANGE across the ring is an edge, not light, and is not
+    removed. A ring cut by the image border is used where it is inside, if that is at least
+    `min_ring` of it."""
     h, w = image.shape
     a11, a12, a22 = shape[0, 0], shape[0, 1], shape[1, 1]
     det = a11 * a22 - a12 * a12
@@ -131,8 +132,9 @@ def surround(image, centre, shape, inner=1.3, outer=1.75, min_ring=0.6):
     rows, cols = np.nonzero(in_ring)
     design = np.stack([np.ones(ring.size), px[cols], py[rows, 0]], axis=1)
     coef = np.linalg.solve(design.T @ design + 1e-9 * np.eye(3), design.T @ ring)
-    # Light falls off smoothly and by a little across a ring; a plane steeper than that is an
-    # edge beside the disc (a wall in front of it, the sheet's edge), not light.
-    light = np.hypot(coef[1], coef[2]) * 2 * outer * semi <= MAX_LIGHT_CHANGE * abs(ring.mean())
+    # Light falls off smoothly across a ring, by up to about its level under glare; a plane
+    # steeper than that is an edge beside the disc (a wall in front of it), not light.
+    change = np.hypot(coef[1], coef[2]) * 2 * outer * semi / max(abs(ring.mean()), 1e-9)
+    light = change <= MAX_LIGHT_CHANGE
     residual = ring - design @ coef if light else ring - ring.mean()
     return float(core.mean()), float(ring.mean()), 2.56 * float(np.std(residual))

@@ -1,0 +1,158 @@
+"""Target measurement on real photographs (tests/data/camcal_dev: six JPEGs of a PhotoModeler
+sheet, README there) and the time per full-size image with sensor noise outside the image
+circle. `python -m bench real` prints this section.
+
+Guided: the data's own config (input.approximate: PhotoModeler's marks moved by up to 2.5 px),
+then its self-calibrating bundle with every measured mark kept (data snooping off), and as
+configured (data snooping on). Unguided: detect() alone, every disc matched to the listed
+marks within 3 px. Times are CPU seconds of one process with cv2.setNumThreads(1), file
+reading excluded, so the load of a shared machine does not enter them.
+"""
+
+import dataclasses
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from bench.bench_detect import _block, _rms, _table
+from pipeline import config, io
+from pipeline.adjust.engine import adjust
+from pipeline.detect.detector import detect
+from pipeline.detect.imageio import linear_to_srgb8, read_green
+from pipeline.match.guided import guide
+from pipeline.match.identify import identify
+from pipeline.workflow.detect_command import detect_to_folder, nominal_camera
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "tests" / "data" / "camcal_dev"
+SPECK_FREE_PX = 10.0  # min_diameter_px of the unguided run: the dots are 18-50 px
+
+
+def _unguided(det, uv):
+    if not det.accepted:
+        return 0, 0
+    dist = np.hypot(*(det.uv_px[None] - uv[:, None]).transpose(2, 0, 1))
+    return int((dist.min(1) < 3).sum()), int((dist.min(0) >= 3).sum())
+
+
+def _real_rows(cfg, approx):
+    rows, reasons, times = [], Counter(), []
+    totals = np.zeros(6, int)
+    speck_free = dataclasses.replace(cfg.targets, min_diameter_px=SPECK_FREE_PX)
+    for name in approx.image_names():
+        pick = np.array([i == name for i in approx.images])
+        ids = [i for i, p in zip(approx.ids, pick) if p]
+        uv = approx.uv_px[pick]
+        green = read_green(DATA / "images" / f"{name}.JPG")
+        start = time.process_time()
+        det = detect(green, cfg.targets)
+        guided = guide(det, ids, uv, green.data, green.valid, cfg.targets)
+        times.append(time.process_time() - start)
+        reasons.update(why for _, why in guided.missing)
+        found, false = _unguided(det, uv)
+        found10, false10 = _unguided(detect(green, speck_free), uv)
+        counts = [len(uv), len(guided.found), found, false, found10, false10]
+        totals += counts
+        rows.append([name, *counts, f"{times[-1]:.2f}"])
+    rows.append(["all", *totals, f"{np.mean(times):.2f}"])
+    return rows, reasons, totals
+
+
+def _bundle(cfg):
+    with tempfile.TemporaryDirectory() as tmp:
+        detect_to_folder(dataclasses.replace(cfg, jobs=1), tmp, progress=False)
+        obs = io.read_observations(Path(tmp) / "observations.csv")
+    ref = io.read_reference(DATA / "reference.csv")
+    kept = adjust(obs, ref, cfg.camera, dataclasses.replace(cfg.adjustment,
+                                                            outlier_rejection=False))
+    snooped = adjust(obs, ref, cfg.camera, cfg.adjustment)
+    return len(obs), kept, snooped
+
+
+def noisy_copy(path, rng):
+    """The render with a camera's noise: shot and read noise everywhere, and outside the image
+    circle dark current and read noise (0.006 +- 0.006 linear) where the renderer has black."""
+    green = read_green(path)
+    lin = green.data.astype(np.float64)
+    outside = lin < 0.004
+    sigma = np.sqrt(0.002**2 + 2e-5 * lin)
+    lin = lin + sigma * rng.normal(0, 1, lin.shape) + outside * (0.006 + 0.006 * rng.normal(
+        0, 1, lin.shape))
+    return linear_to_srgb8(np.clip(lin, 0, 1))
+
+
+def _speed_rows():
+    block = _block()
+    cfg = config.load(block / "config.yaml")
+    ref = io.read_reference(block / "reference.csv")
+    truth = io.read_observations(block / "truth" / "observations.csv")
+    path = sorted((block / "images").glob("img_*"))[0]
+    tr = truth.subset([i == path.stem for i in truth.images])
+    where = {pid: k for k, pid in enumerate(tr.ids)}
+    noisy = noisy_copy(path, np.random.default_rng(0))
+    ok, jpeg = cv2.imencode(".jpg", noisy, [cv2.IMWRITE_JPEG_QUALITY, 90])
+    images = [("render (8-bit PNG)", read_green(path).encoded8()),
+              ("+ sensor noise, noise outside the image circle", noisy),
+              ("the same as JPEG quality 90", cv2.imdecode(jpeg, cv2.IMREAD_GRAYSCALE))]
+    rows = []
+    for label, image in images:
+        start = time.process_time()
+        det = detect(image, cfg.targets)
+        seconds = time.process_time() - start
+        ident = identify(det.uv_px, det.marker_ids, ref, nominal_camera(cfg.camera), cfg.targets,
+                         rng=np.random.default_rng(0))
+        err = np.array([np.hypot(*(d.uv_px - tr.uv_px[where[p]])) for d, p in
+                        zip(det.accepted, ident.ids) if p is not None and p in where])
+        rows.append([label, f"{seconds:.2f}", len(det.rejected), f"{len(err)}/{len(tr)}",
+                     f"{_rms(err):.4f}", f"{err.max():.3f}"])
+    return block, path, rows
+
+
+def main():
+    cv2.setNumThreads(1)
+    cfg = config.load(DATA / "config.yaml")
+    approx = io.read_observations(DATA / "approximate.csv")
+    rows, reasons, totals = _real_rows(cfg, approx)
+    n_obs, kept, snooped = _bundle(cfg)
+    why = "; ".join(f"{n} x {r}" for r, n in reasons.most_common()) or "none"
+    out = ["## Real photographs (tests/data/camcal_dev)", "",
+           "Six JPEGs (2272 x 1704 px, quality ~50) of a PhotoModeler sheet: black dots 18-50 px "
+           "on white paper beside a wooden floor, light falling off, glare, the four corner "
+           "dots inside ring marks. Guided: the data's config (PhotoModeler's marks moved by "
+           "up to 2.5 px as guides). Unguided: detect() alone, a disc counts as a dot within "
+           f"3 px of a listed mark; once with the defaults, once with min_diameter_px "
+           f"{SPECK_FREE_PX:g} (specks, wood grain and print under 10 px are not targets here).",
+           "", _table(["image", "listed", "guided: measured", "unguided: dots found",
+                       "false discs", f"dots found, min {SPECK_FREE_PX:g} px",
+                       f"false discs, min {SPECK_FREE_PX:g} px", "CPU s (detect + guide)"],
+                      rows), "",
+           f"Not measured: {why}. Unguided: {totals[2] / totals[0]:.1%} of the dots found, "
+           f"false discs {totals[3] / totals[0]:.1%} with the defaults; "
+           f"{totals[4] / totals[0]:.1%} and {totals[5] / totals[0]:.1%} with min_diameter_px "
+           f"{SPECK_FREE_PX:g}. Targets: >= 590 of 594 measured, >= 98 % found, <= 1 % false.",
+           "", _table(["bundle (perspective, c x0 y0 A1-A3 B1 B2 C1 C2, control datum)",
+                       "marks in", "kept", "sigma0 px"],
+                      [["every measured mark kept (data snooping off)", n_obs,
+                        n_obs - len(kept.outliers), f"{kept.sigma0_px:.4f}"],
+                       ["as configured (data snooping at 3.29)", n_obs,
+                        n_obs - len(snooped.outliers), f"{snooped.sigma0_px:.4f}"]]), "",
+           "PhotoModeler's own marks give sigma0 0.1479 px in this bundle (README of the data); "
+           "a measurement that echoed the guides about 1.3 px. Target: <= 0.140 px, goal 0.130. "
+           "The control datum (the corner dots fixed to a 1 m square) carries much of it: "
+           "snooping removes corner observations first."]
+    block, path, speed = _speed_rows()
+    out += ["", f"Time per 4500 x 3000 image ({block.relative_to(ROOT)}/images/{path.name}), "
+            "CPU s of detect() on one core; identified discs against the truth:", "",
+            _table(["image", "detect CPU s", "rejected candidates", "identified/visible",
+                    "RMS px", "max px"], speed), "",
+            "Target: <= 1.5 s. Candidates outside the lit part of the image (the image circle) "
+            "are dropped before any per-candidate work, and ArUco sees that part blanked."]
+    return "\n".join(out)
+
+
+if __name__ == "__main__":
+    print(main())

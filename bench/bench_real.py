@@ -100,9 +100,12 @@ def _speed_rows():
               ("the same as JPEG quality 90", cv2.imdecode(jpeg, cv2.IMREAD_GRAYSCALE))]
     rows = []
     for label, image in images:
-        start = time.process_time()
-        det = detect(image, cfg.targets)
-        seconds = time.process_time() - start
+        seconds = []
+        for _ in range(3):
+            start = time.process_time()
+            det = detect(image, cfg.targets)
+            seconds.append(time.process_time() - start)
+        seconds = float(np.median(seconds))
         ident = identify(det.uv_px, det.marker_ids, ref, nominal_camera(cfg.camera), cfg.targets,
                          rng=np.random.default_rng(0))
         err = np.array([np.hypot(*(d.uv_px - tr.uv_px[where[p]])) for d, p in
@@ -146,7 +149,8 @@ def main():
            "snooping removes corner observations first."]
     block, path, speed = _speed_rows()
     out += ["", f"Time per 4500 x 3000 image ({block.relative_to(ROOT)}/images/{path.name}), "
-            "CPU s of detect() on one core; identified discs against the truth:", "",
+            "CPU s of detect() on one core (median of 3); identified discs against the truth:",
+            "",
             _table(["image", "detect CPU s", "rejected candidates", "identified/visible",
                     "RMS px", "max px"], speed), "",
             "Target: <= 1.5 s. Candidates outside the lit part of the image (the image circle) "

@@ -121,9 +121,11 @@ def surround(image, centre, shape, inner=1.3, outer=1.75, min_ring=0.6):
     rho2 = a11 * px * px + 2 * a12 * px * py + a22 * py * py
     patch = image[y_lo:y_hi, x_lo:x_hi]
     in_ring = (rho2 > inner * inner) & (rho2 < outer * outer)
+    cut = x_lo > u0 - half or y_lo > v0 - half or x_hi < u0 + half + 1 or y_hi < v0 + half + 1
     full_ring = np.pi * (outer * outer - inner * inner) / np.sqrt(det)
-    if in_ring.sum() < max(min_ring * full_ring, 6) or not disc_inside(image.shape, centre,
-                                                                        shape, 1.0):
+    if in_ring.sum() < (max(min_ring * full_ring, 6) if cut else 6):
+        return None
+    if cut and not disc_inside(image.shape, centre, shape, 1.0):
         return None
     ring = patch[in_ring]
     core = patch[rho2 < 0.3]

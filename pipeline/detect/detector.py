@@ -63,9 +63,6 @@ class Detections:
                 "markers": len(self.markers), "markers_rejected": len(self.marker_rejections)}
 
 
-NEGATIVE_LEVEL = 0.05  # of the contrast: noise and JPEG undershoot at dark levels
-
-
 def _as_green(image):
     return image if isinstance(image, GreenImage) else from_array(image)
 
@@ -81,10 +78,6 @@ def quality_reason(fit, cfg):
     top = max(abs(fit.inner), abs(fit.outer), 1e-9)
     if contrast / top < cfg.min_contrast:
         return "contrast too low"
-    # Linear intensities are not negative: a fit that needs a negative level bends the model
-    # around something that is not one disc on one surround (an occluding edge, a clip).
-    if min(fit.inner, fit.outer) < -NEGATIVE_LEVEL * contrast:
-        return "levels impossible (partly hidden or clipped, or not a disc)"
     if fit.relative_rms > cfg.max_fit_rms:
         return "disc model does not fit (partly hidden, glare or not a disc)"
     if fit.side_rms > cfg.max_side_rms:
@@ -104,7 +97,7 @@ def measure(image, valid, centre, shape, cfg, lit=None):
     it is one); `lit` (LitRegion) flags discs that may be clipped by the image circle."""
     fit = fit_disc(image, centre, shape, valid=valid)
     reason = quality_reason(fit, cfg)
-    if not reason and lit is not None and lit.clipped(fit.centre, 0.5 * fit.axes_px[1])[0]:
+    if not reason and lit is not None and lit.clipped(fit.centre, fit.shape):
         reason = "clipped by the image circle (next to the unlit part of the image)"
     if not reason:
         # Again around the fitted ellipse: a fit started from a guide or a marker had no

@@ -4,10 +4,10 @@ sensor around it, where a target can be seen whole.
 At 1/4 scale the image is closed (grey-level dilate then erode) over a window wider than a
 target, so that dark targets and black target squares count as lit, and thresholded at
 `LIT_FRACTION` of a bright level of the image. Outside, candidates are skipped before any
-per-candidate work (the sensor noise there once made thousands of them); a disc whose image
-comes closer to the unlit part than its own radius plus a margin may be clipped by it and
-is flagged instead of measured. An image without dark surround (a perspective camera, a
-sheet filling the view) is lit everywhere.
+per-candidate work (the sensor noise there once made thousands of them); a disc whose rim,
+grown by MARGIN_PX, reaches into the unlit part may be clipped by it and is flagged instead
+of measured (whole discs within a few px of the image circle are flagged too). An image
+without dark surround (a perspective camera, a sheet filling the view) is lit everywhere.
 """
 
 from dataclasses import dataclass
@@ -17,7 +17,8 @@ import numpy as np
 
 SCALE = 4
 LIT_FRACTION = 0.1     # of the 90th percentile of the closed image
-MARGIN_PX = 2.0 * SCALE  # the mask's granularity at 1/4 scale, and the edge blur
+MARGIN_PX = 4.0  # beyond the disc's edge: its blur and the 1/4-scale cells' averaging
+RIM_POINTS = 24
 
 
 @dataclass(frozen=True)
@@ -49,9 +50,21 @@ class LitRegion:
         out[unlit.view(bool)] = 0
         return out
 
-    def clipped(self, uv_px, semi_major_px):
-        """True where a disc of `semi_major_px` at `uv_px` may reach the unlit part."""
-        return self.distance_px(uv_px) < np.asarray(semi_major_px) + MARGIN_PX
+    def clipped(self, centre_px, shape):
+        """True if the disc p^T A p = 1 at `centre_px`, its rim grown by MARGIN_PX, reaches
+        an unlit 1/4-scale cell: it may be clipped by the image circle."""
+        if self.everywhere:
+            return False
+        return bool(np.any(self.distance_px(centre_px + _rim(shape, MARGIN_PX)) == 0))
+
+
+def _rim(shape, margin_px):
+    """RIM_POINTS points (N, 2), relative to the centre, of the ellipse p^T A p = 1 pushed
+    out by `margin_px`."""
+    t = np.linspace(0.0, 2 * np.pi, RIM_POINTS, endpoint=False)
+    root = np.linalg.cholesky(shape)  # A = L L^T: the rim is L^-T (cos t, sin t)
+    rim = np.linalg.solve(root.T, np.stack([np.cos(t), np.sin(t)]))
+    return (rim * (1.0 + margin_px / np.linalg.norm(rim, axis=0))).T
 
 
 def lit_region(image, feature_px):
@@ -62,7 +75,8 @@ def lit_region(image, feature_px):
                        interpolation=cv2.INTER_AREA)
     k = int(np.ceil(feature_px / SCALE)) | 1
     kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
-    closed = cv2.morphologyEx(small, cv2.MORPH_CLOSE, kernel, borderType=cv2.BORDER_REPLICATE)
+    # OpenCV's default border leaves the outside of the image out of both passes.
+    closed = cv2.morphologyEx(small, cv2.MORPH_CLOSE, kernel)
     lit = closed > LIT_FRACTION * float(np.percentile(closed, 90))
     if lit.all():
         return LitRegion(np.zeros((1, 1), np.float32), True)

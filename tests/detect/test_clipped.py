@@ -59,6 +59,8 @@ def test_partly_hidden_disc_is_flagged_not_biased(polarity, level, diameter_px):
             if det.accepted else np.full(2, np.inf)
         assert err[1] < 0.05, "the whole disc beside it is measured"
         assert err[0] > 2.0 or err[0] < 0.15, (cut, err[0])
+        if cut < 0:
+            continue  # more than half hidden: guided, its sliver may pass (docs/detection.md)
         # Listed (input.approximate), the hidden disc is measured unbiased or reported.
         listed = guide(det, ["hidden", "whole"], centres, img_linear(img), None, cfg)
         found = dict(listed.found)

@@ -6,7 +6,7 @@ camera:
   width_px: 4500  # sensor width [px]
   height_px: 3000  # sensor height [px]
   pixel_size_mm: 0.008  # pixel pitch [mm]
-  model: equisolid  # projection of SPEC section 2; one of: perspective, equidistant, equisolid, orthographic, stereographic
+  model: equisolid  # projection (docs/conventions.md); one of: perspective, equidistant, equisolid, orthographic, stereographic
   c_mm: 8.0  # nominal principal distance, the start value [mm]
 
 targets:
@@ -26,6 +26,7 @@ targets:
   min_marker_px: 12.0  # smallest ArUco marker side decoded [px]
   match_gate: 4.0  # gate of uncoded matching in resection residual RMS
   min_coded: 6  # coded targets an image needs for its resection
+  eccentricity: auto  # correct the measured disc centres to the images of the disc centres after a bundle converges, and adjust again (docs/adjustment.md); one of: auto, off
 
 input:
   images: ""  # folder or glob of calibration images; relative to this file

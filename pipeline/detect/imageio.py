@@ -1,6 +1,6 @@
-"""Images -> the linear green channel on the full pixel grid of SPEC section 1.
+"""Images -> the linear green channel on the full pixel grid of docs/conventions.md, Frames.
 
-- 8-bit PNG/TIFF/JPEG are sRGB-encoded (SPEC section 3): decoded through the sRGB curve.
+- 8-bit PNG/TIFF/JPEG are sRGB-encoded (docs/conventions.md): decoded through the sRGB curve.
 - 16-bit PNG/TIFF are linear: scaled to [0, 1].
 - Camera RAW (NEF, CR2, ARW, DNG, ...) through rawpy: the Bayer mosaic itself, black level
   removed, scaled by the white level. Only the green photosites are measurements; `valid`
@@ -19,11 +19,8 @@ import cv2
 import numpy as np
 
 from pipeline.errors import InputError
+from pipeline.io import RAW_SUFFIXES
 
-RAW_SUFFIXES = {".nef", ".nrw", ".cr2", ".cr3", ".crw", ".arw", ".srf", ".sr2", ".dng", ".orf",
-                ".rw2", ".raf", ".pef", ".srw", ".raw", ".rwl", ".3fr", ".iiq", ".erf", ".kdc",
-                ".dcr", ".mrw", ".x3f"}
-IMAGE_SUFFIXES = {".png", ".tif", ".tiff", ".jpg", ".jpeg", ".bmp"} | RAW_SUFFIXES
 # cv2.imread flag to OR in everywhere: without it OpenCV rotates images by their EXIF tag.
 READ_AS_STORED = cv2.IMREAD_IGNORE_ORIENTATION
 

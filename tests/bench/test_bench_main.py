@@ -1,17 +1,12 @@
-"""`python -m bench NAME` replaces only its own sections of bench/results.md."""
+"""`python -m bench NAME` keeps the other sections of bench/results.md."""
 
-from bench.__main__ import _replace_sections
-
-TEXT = ("# Benchmarks\n\n## A\n\nold a\n\n_bench_a: 1.0 s in all_\n"
-        "\n## B\n\nold b\n\n_bench_b: 2.0 s in all_\n")
+from bench.__main__ import HEADER, _sections
 
 
-def test_named_sections_replaced_in_place_others_kept_new_ones_appended():
-    out = _replace_sections(TEXT, ["bench_b", "bench_c"],
-                            ["## B\n\nnew b\n\n_bench_b: 3.0 s in all_\n",
-                             "## C\n\nc\n\n_bench_c: 4.0 s in all_\n"])
-    assert out == ("# Benchmarks\n\n## A\n\nold a\n\n_bench_a: 1.0 s in all_\n"
-                   "\n## B\n\nnew b\n\n_bench_b: 3.0 s in all_\n"
-                   "\n## C\n\nc\n\n_bench_c: 4.0 s in all_\n")
-    first = _replace_sections(TEXT, ["bench_a"], ["## A\n\nnew a\n\n_bench_a: 5.0 s in all_\n"])
-    assert first.startswith("# Benchmarks\n\n## A\n\nnew a\n\n_bench_a: 5.0 s in all_\n\n## B")
+def test_sections_split_at_their_timing_lines_and_join_back():
+    text = (HEADER + "## A\n\ntable a\n\n_bench_a: 1.0 s in all_\n\n"
+            "## B\n\n_not a timing line_\n\n_bench_b: 22.5 s in all_\n")
+    sections = _sections(text)
+    assert list(sections) == ["bench_a", "bench_b"]
+    assert sections["bench_b"].startswith("## B") and "_not a timing line_" in sections["bench_b"]
+    assert HEADER + "\n".join(sections.values()) == text

@@ -6,23 +6,18 @@ truth inside the estimates' confidence, the cache, and batch behaviour with a ba
 
 import csv
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import yaml
+
+from tests.cli.runner import fisheye
 
 ROOT = Path(__file__).parents[2]
 SAMPLE = ROOT / "sample_images"
 SPEC_KEYS = {"model", "mode", "interior_mode", "converged", "iterations", "sigma0_px",
              "n_observations", "n_unknowns", "redundancy", "interior", "images", "points",
              "object_precision_rms_mm", "correlations", "outliers", "check_points"}
-
-
-def fisheye(*args):
-    return subprocess.run([sys.executable, "-m", "pipeline", *args], capture_output=True,
-                          text=True, cwd=ROOT)
 
 
 def write_config(folder, **changes):
@@ -66,6 +61,10 @@ def test_run_writes_every_output(sample_run):
     assert SPEC_KEYS <= set(results)
     assert results["converged"] and len(results["images"]) == 10
     assert "report.html" in proc.stdout and "Spatial resection" in proc.stdout
+    # targets.eccentricity: auto (the default) corrected every observation of the bundle.
+    ecc = results["eccentricity"]
+    assert ecc["n"] >= 0.95 * results["n_image_points"] and 0.005 < ecc["rms_px"] < ecc["max_px"]
+    assert "eccentricity correction" in (out / "report.html").read_text(encoding="utf-8")
 
 
 def test_paper_pattern_of_the_model_comparison(sample_run):

@@ -1,14 +1,14 @@
 """`fisheye adjust CONFIG [--out DIR]`: input.observations + input.reference -> results.json.
 
-results.json (SPEC section 4) is written atomically beside config.effective.yaml, and only
+results.json (docs/conventions.md) is written atomically beside config.effective.yaml, and only
 for a converged adjustment: a stale one from an earlier run is removed first.
 """
 
 import logging
 from pathlib import Path
 
-from pipeline import config, io
-from pipeline.adjust.engine import adjust
+from pipeline import config, io, results
+from pipeline.commands import config_arguments
 from pipeline.errors import ConfigError
 
 log = logging.getLogger(__name__)
@@ -21,17 +21,26 @@ def _input(cfg, key):
     return path
 
 
+def add_arguments(parser):
+    config_arguments(parser)
+
+
 def main(args):
+    from pipeline.adjust.eccentricity import adjust_block, with_eccentricity
+
     cfg = config.load(args.config)
     out_dir = Path(args.out) if args.out else Path(cfg.output.dir)
     observations = io.read_observations(_input(cfg, "observations"))
     reference = io.read_reference(_input(cfg, "reference"))
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "results.json").unlink(missing_ok=True)
-    result = adjust(observations, reference, cfg.camera, cfg.adjustment)
-    io.write_json(out_dir / "results.json", result.to_json())
+    result, correction, _ = adjust_block(observations, reference, cfg.camera, cfg.adjustment,
+                                         cfg.targets)
+    results.write(out_dir / "results.json", with_eccentricity(result, correction))
     config.dump(cfg, out_dir / "config.effective.yaml")
+    ecc = "" if correction is None else \
+        f", eccentricity RMS {correction.to_json()['rms_px']:.4f} px corrected"
     print(f"adjust: {cfg.adjustment.mode} {cfg.camera.model}, sigma0 {result.sigma0_px:.4f} px, "
-          f"{len(result.outliers)} outliers removed, {len(result.warnings)} warnings -> "
+          f"{len(result.outliers)} outliers removed, {len(result.warnings)} warnings{ecc} -> "
           f"{out_dir / 'results.json'}")
     return 0

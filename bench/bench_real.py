@@ -20,12 +20,13 @@ import numpy as np
 
 from bench.bench_detect import _block, _rms, _table
 from pipeline import config, io
-from pipeline.adjust.engine import adjust
+from pipeline.adjust.eccentricity import adjust_block
+from pipeline.camera import nominal_camera
 from pipeline.detect.detector import detect
 from pipeline.detect.imageio import linear_to_srgb8, read_green
 from pipeline.match.guided import guide
 from pipeline.match.identify import identify
-from pipeline.workflow.detect_command import detect_to_folder, nominal_camera
+from pipeline.workflow.measure import detect_to_folder
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data" / "camcal_dev"
@@ -67,10 +68,10 @@ def _bundle(cfg):
         detect_to_folder(dataclasses.replace(cfg, jobs=1), tmp, progress=False)
         obs = io.read_observations(Path(tmp) / "observations.csv")
     ref = io.read_reference(DATA / "reference.csv")
-    kept = adjust(obs, ref, cfg.camera, dataclasses.replace(cfg.adjustment,
-                                                            outlier_rejection=False))
-    snooped = adjust(obs, ref, cfg.camera, cfg.adjustment)
-    return len(obs), kept, snooped
+    no_snooping = dataclasses.replace(cfg.adjustment, outlier_rejection=False)
+    kept, correction, _ = adjust_block(obs, ref, cfg.camera, no_snooping, cfg.targets)
+    snooped, _, _ = adjust_block(obs, ref, cfg.camera, cfg.adjustment, cfg.targets)
+    return len(obs), kept, snooped, correction is not None
 
 
 def noisy_copy(path, rng):
@@ -120,7 +121,7 @@ def main():
     cfg = config.load(DATA / "config.yaml")
     approx = io.read_observations(DATA / "approximate.csv")
     rows, reasons, totals = _real_rows(cfg, approx)
-    n_obs, kept, snooped = _bundle(cfg)
+    n_obs, kept, snooped, corrected = _bundle(cfg)
     why = "; ".join(f"{n} x {r}" for r, n in reasons.most_common()) or "none"
     out = ["## Real photographs (tests/data/camcal_dev)", "",
            "Six JPEGs (2272 x 1704 px, quality ~50) of a PhotoModeler sheet: black dots 18-50 px "
@@ -143,6 +144,8 @@ def main():
                         n_obs - len(kept.outliers), f"{kept.sigma0_px:.4f}"],
                        ["as configured (data snooping at 3.29)", n_obs,
                         n_obs - len(snooped.outliers), f"{snooped.sigma0_px:.4f}"]]), "",
+           f"Eccentricity correction (targets.eccentricity): {'on' if corrected else 'off'}, "
+           "as a run does it. "
            "PhotoModeler's own marks give sigma0 0.1479 px in this bundle (README of the data); "
            "a measurement that echoed the guides about 1.3 px. Target: <= 0.140 px, goal 0.130. "
            "The control datum (the corner dots fixed to a 1 m square) carries much of it: "

@@ -12,7 +12,7 @@ from pipeline import config, io
 from pipeline.adjust.engine import adjust
 from pipeline.detect.detector import detect
 from pipeline.detect.imageio import read_green
-from pipeline.workflow.detect_command import detect_to_folder
+from pipeline.workflow.measure import detect_to_folder
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "camcal_dev"
 

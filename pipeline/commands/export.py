@@ -4,7 +4,8 @@ opencv-fisheye: cv2.FileStorage YAML (docs/conventions.md: image_width, image_he
 fov_deg, fit_rms_px, fit_max_px); opencv: the same with the rational model, D (8x1) in
 cv2.projectPoints order (k1, k2, p1, p2, k3, k4, k5, k6); colmap: cameras.txt with
 OPENCV_FISHEYE cameras (FULL_OPENCV where only the rational model holds); json: our
-camera file, loaded again by `fisheye rectify`.
+camera file, loaded again by `fisheye rectify`; ds, eucm: a Kalibr camchain YAML of the
+double sphere or EUCM fit (pipeline/use/unified.py, valid past 180 degrees).
 """
 
 from pathlib import Path
@@ -12,12 +13,13 @@ from pathlib import Path
 from pipeline.errors import InputError
 
 OPENCV_MODEL = {"opencv-fisheye": "opencv-fisheye", "opencv": "opencv-rational"}
+UNIFIED = ("ds", "eucm")  # Kalibr camchain YAML of a double sphere / EUCM fit
 
 
 def add_arguments(parser):
     parser.add_argument("results", metavar="RESULTS.json")
     parser.add_argument("--to", required=True, dest="format",
-                        choices=("opencv-fisheye", "opencv", "colmap", "json"))
+                        choices=("opencv-fisheye", "opencv", "colmap", "json", *UNIFIED))
     parser.add_argument("--out", required=True, metavar="PATH")
     parser.add_argument("--max-incidence-deg", type=float, metavar="DEG",
                         help="fit over rays up to this incidence angle [the calibrated field: "
@@ -44,6 +46,19 @@ def _colmap(args, cameras, field, out):
     return 0
 
 
+def _unified(args, cameras, field, out):
+    """Kalibr camchain of the double sphere or EUCM fit (docs/using.md)."""
+    from pipeline.use.kalibr import write_camchain
+    from pipeline.use.unified import export_unified
+
+    fit = export_unified(cameras.common, args.format, field, args.tolerance_px)
+    write_camchain(out, fit, str(args.results))
+    print(f"{out}: Kalibr camchain, {fit.model} fit rms {fit.fit_rms_px:.4f} px, max "
+          f"{fit.fit_max_px:.4f} px over {fit.max_incidence_deg:.2f} deg incidence "
+          f"(fov {2 * fit.max_incidence_deg:.2f} deg)")
+    return 0
+
+
 def main(args):
     # The stages import scipy and OpenCV: only when this command runs, not for every parser.
     from pipeline.use.camera_file import load_cameras, write_camera_file
@@ -60,6 +75,8 @@ def main(args):
               "per-image parameter set(s))")
         return 0
     field = fitted_field_deg(args.max_incidence_deg, cameras)
+    if args.format in UNIFIED:
+        return _unified(args, cameras, field, out)
     if args.format == "colmap":
         return _colmap(args, cameras, field, out / "cameras.txt" if out.is_dir() else out)
     fit = export_fit(cameras.common, OPENCV_MODEL[args.format], field, args.tolerance_px)

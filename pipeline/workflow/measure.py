@@ -30,7 +30,6 @@ import numpy as np
 from pipeline import io
 from pipeline.camera import nominal_camera
 from pipeline.detect import overlay
-from pipeline.detect.candidates import signal
 from pipeline.detect.detector import detect
 from pipeline.detect.imageio import read_green
 from pipeline.errors import InputError, PipelineError
@@ -122,10 +121,10 @@ def _measure(name, green, job):
         from pipeline.match.guided import guide
 
         ids_in, uv_in = job.approximate.get(name, ((), np.zeros((0, 2))))
-        guided = guide(det, ids_in, uv_in, signal(green.data, cfg.targets.polarity),
-                       green.valid, cfg.targets)
+        guided = guide(det, ids_in, uv_in, green.data, green.valid, cfg.targets)
         pairs = guided.found
-        message = "; ".join(f"{pid} {why}" for pid, why in guided.missing[:20])
+        # Every listed target not measured, with its reason (detections.csv).
+        message = "; ".join(f"{pid} {why}" for pid, why in guided.missing)
         ids = [None] * len(det.accepted)
         status = ["not listed"] * len(det.accepted)
         index = {id(d): k for k, d in enumerate(det.accepted)}

@@ -1,6 +1,7 @@
 """Text files of SPEC section 4: reference.csv, observations.csv, and atomic writes.
 
-Readers validate as they go and raise InputError naming the file, line and column.
+Readers take the whole file through the csv module at once and convert each numeric column
+with one numpy call; a bad value is an InputError naming the file, line and column.
 """
 
 import csv
@@ -64,7 +65,10 @@ class Observations:
                             {k: [v[i] for i in pick] for k, v in self.extra.items()})
 
 
-def _rows(path, required):
+def _table(path, required, numeric=()):
+    """(header, rows) of a CSV file read in bulk: stripped strings, every row padded or cut
+    to the header's length (a short row's missing values read as empty, like DictReader),
+    blank lines skipped."""
     path = Path(path)
     try:
         # utf-8-sig: spreadsheet programs write a byte order mark before the header.
@@ -73,83 +77,128 @@ def _rows(path, required):
         raise InputError(f"{path}: cannot open ({exc.strerror})") from exc
     with handle:
         try:
-            yield from _parse(path, handle, required)
+            records = [r for r in csv.reader(handle) if r]
         except UnicodeDecodeError as exc:
             raise InputError(f"{path}: not UTF-8 text (byte {exc.start}); save it as UTF-8 "
                              "CSV") from exc
         except csv.Error as exc:
             raise InputError(f"{path}: not a readable CSV ({exc})") from exc
-
-
-def _parse(path, handle, required):
-    reader = csv.DictReader(handle)
-    header = [h.strip() for h in (reader.fieldnames or [])]
+    header = [h.strip() for h in records[0]] if records else []
     missing = [c for c in required if c not in header]
     if missing:
         raise InputError(f"{path}: missing column(s) {', '.join(missing)}; "
                          f"the header must start with {','.join(required)}")
-    reader.fieldnames = header
-    for line, row in enumerate(reader, start=2):
-        yield line, {k: (v.strip() if isinstance(v, str) else v) for k, v in row.items()}
+    width = len(header)
+    rows = records[1:]
+    if any(len(r) != width for r in rows):
+        rows = [(r + [""] * (width - len(r)))[:width] for r in rows]
+    columns = list(zip(*rows)) if rows else [()] * width
+    # Names are stripped here; numbers keep their spaces (float() ignores them).
+    return {name: [v.strip() for v in col] if name not in numeric else list(col)
+            for name, col in zip(header, columns)}, len(rows)
 
 
-def _number(path, line, row, key, optional=False):
-    text = row.get(key)
-    if text in (None, ""):
+def _line(path, record):
+    """The physical line of data record `record` (0-based), for messages."""
+    with open(path, newline="", encoding="utf-8-sig") as handle:
+        reader = csv.reader(handle)
+        count = -1  # the header
+        for row in reader:
+            if row:
+                if count == record:
+                    return reader.line_num
+                count += 1
+    return record + 2
+
+
+def _numbers(path, table, key, optional=False):
+    """Column `key` as floats (NaN where empty and optional); InputError naming the line of
+    the first bad value."""
+    text = table.get(key)
+    n = len(next(iter(table.values())))
+    if text is None or text.count("") == n:
         if optional:
-            return math.nan
-        raise InputError(f"{path}:{line}: column {key} is empty")
-    try:
-        value = float(text)
+            return np.full(n, math.nan)
+        if text is None:
+            raise InputError(f"{path}: missing column {key}")
+    try:  # the common case in one call: every value a number, or none given
+        values = np.array(text, dtype=float)
+        empty = np.zeros(n, bool)
     except ValueError:
-        raise InputError(f"{path}:{line}: column {key} is not a number ({text!r})") from None
-    if not math.isfinite(value):
-        raise InputError(f"{path}:{line}: column {key} is not finite ({text!r})")
-    if optional and value <= 0:
-        raise InputError(f"{path}:{line}: standard deviation {key} must be positive ({text!r})")
-    return value
+        empty = np.array([not t.strip() for t in text], bool)
+        values = np.array([_float(path, i, key, t) for i, t in enumerate(text)])
+    if empty.any() and not optional:
+        raise InputError(f"{path}:{_line(path, int(np.argmax(empty)))}: column {key} is empty")
+    bad = ~np.isfinite(values) & ~empty
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise InputError(f"{path}:{_line(path, i)}: column {key} is not finite "
+                         f"({text[i].strip()!r})")
+    if optional and (values <= 0).any():
+        i = int(np.argmax(values <= 0))
+        raise InputError(f"{path}:{_line(path, i)}: standard deviation {key} must be positive "
+                         f"({text[i].strip()!r})")
+    return values
+
+
+def _float(path, record, key, text):
+    if not text.strip():
+        return math.nan
+    try:
+        return float(text)
+    except ValueError:
+        raise InputError(f"{path}:{_line(path, record)}: column {key} is not a number "
+                         f"({text.strip()!r})") from None
+
+
+def _first_duplicate(keys):
+    seen = set()
+    for i, key in enumerate(keys):
+        if key in seen:
+            return i
+        seen.add(key)
+    return None
 
 
 def read_reference(path):
-    ids, xyz, sig, roles, seen = [], [], [], [], set()
-    for line, row in _rows(path, ("id", "X", "Y", "Z")):
-        pid = row["id"]
-        if not pid:
-            raise InputError(f"{path}:{line}: empty id")
-        if pid in seen:
-            raise InputError(f"{path}:{line}: duplicate id {pid!r}")
-        seen.add(pid)
-        role = row.get("role") or "control"
-        if role not in ROLES:
-            raise InputError(f"{path}:{line}: role {role!r} is not one of {', '.join(ROLES)}")
-        ids.append(pid)
-        xyz.append([_number(path, line, row, k) for k in ("X", "Y", "Z")])
-        sig.append([_number(path, line, row, k, optional=True) for k in ("sX", "sY", "sZ")])
-        roles.append(role)
-    if not ids:
+    table, n = _table(path, ("id", "X", "Y", "Z"), ("X", "Y", "Z", "sX", "sY", "sZ"))
+    ids = table["id"]
+    if "" in ids:
+        raise InputError(f"{path}:{_line(path, ids.index(''))}: empty id")
+    if len(set(ids)) != n:
+        i = _first_duplicate(ids)
+        raise InputError(f"{path}:{_line(path, i)}: duplicate id {ids[i]!r}")
+    roles = [r or "control" for r in table.get("role", [""] * n)]
+    if not set(roles) <= set(ROLES):
+        i = next(i for i, r in enumerate(roles) if r not in ROLES)
+        raise InputError(f"{path}:{_line(path, i)}: role {roles[i]!r} is not one of "
+                         f"{', '.join(ROLES)}")
+    if not n:
         raise InputError(f"{path}: no reference points")
-    return Reference(tuple(ids), np.array(xyz, float).reshape(-1, 3),
-                     np.array(sig, float).reshape(-1, 3), tuple(roles))
+    xyz = np.stack([_numbers(path, table, k) for k in ("X", "Y", "Z")], 1)
+    sig = np.stack([_numbers(path, table, k, optional=True) for k in ("sX", "sY", "sZ")], 1)
+    return Reference(tuple(ids), xyz, sig, tuple(roles))
+
+
+OBSERVATION_COLUMNS = ("image", "id", "u", "v", "su", "sv")
 
 
 def read_observations(path):
-    images, ids, uv, sig, extra, seen = [], [], [], [], {}, set()
-    for line, row in _rows(path, ("image", "id", "u", "v")):
-        key = (row["image"], row["id"])
-        if not key[0] or not key[1]:
-            raise InputError(f"{path}:{line}: empty image or id")
-        if key in seen:
-            raise InputError(f"{path}:{line}: duplicate observation of {key[1]!r} in {key[0]!r}")
-        seen.add(key)
-        images.append(key[0])
-        ids.append(key[1])
-        uv.append([_number(path, line, row, "u"), _number(path, line, row, "v")])
-        sig.append([_number(path, line, row, k, optional=True) for k in ("su", "sv")])
-        for name, value in row.items():
-            if name not in ("image", "id", "u", "v", "su", "sv") and name is not None:
-                extra.setdefault(name, []).append(value)
-    return Observations(tuple(images), tuple(ids), np.array(uv, float).reshape(-1, 2),
-                        np.array(sig, float).reshape(-1, 2), extra)
+    table, n = _table(path, ("image", "id", "u", "v"), OBSERVATION_COLUMNS[2:])
+    images, ids = table["image"], table["id"]
+    if "" in images or "" in ids:
+        i = min(c.index("") for c in (images, ids) if "" in c)
+        raise InputError(f"{path}:{_line(path, i)}: empty image or id")
+    keys = list(zip(images, ids))
+    if len(set(keys)) != n:
+        i = _first_duplicate(keys)
+        raise InputError(f"{path}:{_line(path, i)}: duplicate observation of {ids[i]!r} in "
+                         f"{images[i]!r}")
+    uv = np.stack([_numbers(path, table, k) for k in ("u", "v")], 1).reshape(-1, 2)
+    sig = np.stack([_numbers(path, table, k, optional=True) for k in ("su", "sv")],
+                   1).reshape(-1, 2)
+    extra = {k: v for k, v in table.items() if k not in OBSERVATION_COLUMNS}
+    return Observations(tuple(images), tuple(ids), uv, sig, extra)
 
 
 def _fmt(value):

@@ -36,3 +36,41 @@ def test_files_are_written_readable_by_others(tmp_path):
     target = tmp_path / "r.json"
     io.write_json(target, {"a": 1})
     assert target.stat().st_mode & 0o044 == 0o044
+
+
+@pytest.mark.parametrize("body, message", [
+    ("a,1,1,2\n\na,2,3,4\nb,1,5,\n", "obs.csv:5: column v is empty"),
+    ("a,1,1,2\na,2,3,4\na,1,5,6\n", "obs.csv:4: duplicate observation of '1' in 'a'"),
+    ("a,1,1,2\n,2,3,4\n", "obs.csv:3: empty image or id"),
+    ("a,1,1,2\nb,2,3\n", "obs.csv:3: column v is empty"),
+])
+def test_bulk_reader_names_the_line_of_a_later_row(tmp_path, body, message):
+    path = tmp_path / "obs.csv"
+    path.write_text("image,id,u,v\n" + body, encoding="utf-8")
+    with pytest.raises(InputError, match=message):
+        io.read_observations(path)
+
+
+@pytest.mark.parametrize("body, message", [
+    ("A,1,2,3\nB,1,2,x\n", "ref.csv:3: column Z is not a number \\('x'\\)"),
+    ("A,1,2,3\nA,1,2,4\n", "ref.csv:3: duplicate id 'A'"),
+    ("A,1,2,3,,,,tie\nB,1,2,4,,,,pole\n", "ref.csv:3: role 'pole' is not one of"),
+    ("A,1,2,3,0.1,0.1,0,check\n", "ref.csv:2: standard deviation sZ must be positive"),
+])
+def test_reference_errors_name_file_line_and_column(tmp_path, body, message):
+    path = tmp_path / "ref.csv"
+    path.write_text("id,X,Y,Z,sX,sY,sZ,role\n" + body, encoding="utf-8")
+    with pytest.raises(InputError, match=message):
+        io.read_reference(path)
+
+
+def test_bulk_reader_round_trip_keeps_values_and_extra_columns(tmp_path):
+    path = tmp_path / "obs.csv"
+    path.write_text("image,id,u,v,su,sv,note\na, 1 ,10.25,-3e2,,0.5,x\nb,2,1,2,0.1,0.2,\n",
+                    encoding="utf-8")
+    obs = io.read_observations(path)
+    assert obs.images == ("a", "b") and obs.ids == ("1", "2")
+    assert obs.uv_px.tolist() == [[10.25, -300.0], [1.0, 2.0]]
+    assert obs.sigma_px[0, 1] == 0.5 and obs.sigma_px[1].tolist() == [0.1, 0.2]
+    assert obs.sigma_px[0, 0] != obs.sigma_px[0, 0]  # NaN: not given
+    assert obs.extra == {"note": ["x", ""]}

@@ -7,14 +7,18 @@ unknowns r (exterior + camera, one local block of 6 + k columns per image) and t
     S = N_rr - N_rp N_pp^-1 N_pr,   S dx_r = b_r - N_rp N_pp^-1 b_p,
     dx_p = N_pp^-1 (b_p - N_pr dx_r).
 
-N_rp N_pp^-1 N_pr is summed per pair of images over their common points with one matrix
-product each, so the cost is linear in the number of points (and quadratic in the images).
+N_rp N_pp^-1 N_pr is summed per pair of images over their common points (pairs.py: one
+batched product and a segment sum over all ray pairs), so the cost is linear in the number
+of ray pairs, whatever the number of images; the shared camera columns are summed per point.
+S is dense: every image pair that shares a point fills a block (in a block where images see
+much of the object, nearly all do), and it is factorised by LAPACK's Cholesky.
 """
 
 from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.adjust.pairs import pair_sums
 from pipeline.errors import ConvergenceError
 from pipeline.orient import geometry
 
@@ -71,16 +75,6 @@ def scatter_reduced(values, layout):
     return out
 
 
-def pair_blocks(layout):
-    """Index arrays (n_pairs, 6 + k, 6 + k) of the rows and columns of each image pair's
-    block (a, b) in the reduced system."""
-    a = np.array([p[0] for p in layout.pairs])
-    b = np.array([p[1] for p in layout.pairs])
-    cols = layout.cols
-    rows = np.broadcast_to(cols[a][:, :, None], (len(a),) + (cols.shape[1],) * 2)
-    return rows, np.broadcast_to(cols[b][:, None, :], rows.shape)
-
-
 def gather_reduced(x, layout):
     """(N, 6 + k, ...) entries of a reduced vector for each observation's image."""
     return x[layout.cols[layout.obs_image]]
@@ -131,16 +125,23 @@ class Normals:
         ninv = np.linalg.inv(npp)
         vt = ninv[layout.obs_point] @ self.wt  # (N_pp^-1 N_pr) per observation (N, 3, k)
         s = self.nrr + damping * np.diag(np.diag(self.nrr))
-        pairs = layout.pairs
-        if pairs:
-            k = vt.shape[2]
-            # (N, 3, k) rows: each pair's gather is one contiguous (3m, k) matrix.
-            blocks = np.stack([vt[ia].reshape(-1, k).T @ self.wt[ib].reshape(-1, k)
-                               for _, _, ia, ib in pairs])
-            rows, cols = pair_blocks(layout)
-            np.subtract.at(s, (rows, cols), blocks)
-            off = np.array([a != b for a, b, _, _ in pairs])
-            np.subtract.at(s, (cols[off], rows[off]), blocks[off])  # the (b, a) blocks
+        shared = layout.shared_local
+        vo, wo = vt[:, :, ~shared], self.wt[:, :, ~shared]
+        plan, own = layout.plan, layout.own_cols
+        if plan.n_pairs:
+            blocks = pair_sums(plan, vo, wo)
+            rows, cols = own[plan.pair_a][:, :, None], own[plan.pair_b][:, None, :]
+            s[rows, cols] -= blocks
+            off = plan.pair_a != plan.pair_b
+            s[cols[off], rows[off]] -= blocks[off]  # the (b, a) blocks, transposed
+        if shared.any():
+            ws = scatter_points(self.wt[:, :, shared], layout)  # (P, 3, g) per point
+            own_shared = np.einsum("nxa,nxb->nab", vo, ws[layout.obs_point])
+            own_shared = np.add.reduceat(own_shared, layout.starts[:-1], axis=0)
+            sc = layout.shared_cols
+            s[own[:, :, None], sc] -= own_shared
+            s[sc[:, None], own[:, None, :]] -= np.swapaxes(own_shared, 1, 2)
+            s[np.ix_(sc, sc)] -= np.einsum("pxa,pxb->ab", ninv @ ws, ws)
         return Reduced(self, 0.5 * (s + s.T), ninv, vt)
 
 
@@ -188,23 +189,35 @@ def equilibrated(s, null_space=None):
 
 
 class Factor:
-    """Cholesky factor L of the equilibrated S (see `equilibrated`), kept as L^-1: solving
-    is then two matrix products, and numpy alone suffices (no scipy import at start-up)."""
+    """Cholesky factor (LAPACK) of the equilibrated S (see `equilibrated`)."""
 
     def __init__(self, s, null_space=None):
+        from scipy.linalg import cho_factor
+
         scaled, self.d = equilibrated(s, null_space)
-        lower = np.linalg.cholesky(scaled)  # LinAlgError unless positive definite
-        if not np.isfinite(lower).all():
+        # LinAlgError unless positive definite
+        self.lower = cho_factor(scaled, lower=True, overwrite_a=True, check_finite=False)
+        pivots = np.diag(self.lower[0]) ** 2
+        if not np.isfinite(pivots).all():
             raise np.linalg.LinAlgError("factor is not finite")
-        self.pivots = np.diag(lower) ** 2
-        self.lower_inv = np.linalg.inv(lower)
+        self.pivots = pivots
 
     def solve(self, rhs):
+        from scipy.linalg import cho_solve
+
         d = self.d.reshape((-1,) + (1,) * (np.ndim(rhs) - 1))
-        return d * (self.lower_inv.T @ (self.lower_inv @ (d * rhs)))
+        return d * cho_solve(self.lower, d * rhs, check_finite=False)
 
     def inverse(self):
-        return self.d[:, None] * (self.lower_inv.T @ self.lower_inv) * self.d[None, :]
+        """S^-1 from the factor (LAPACK potri: n^3 / 3 after the factorisation)."""
+        from scipy.linalg import lapack
+
+        inv, info = lapack.dpotri(self.lower[0], lower=1)
+        if info != 0:
+            raise np.linalg.LinAlgError("inverse of the factor failed")
+        inv = np.tril(inv)
+        inv += np.tril(inv, -1).T
+        return self.d[:, None] * inv * self.d[None, :]
 
     def smallest_pivot(self):
         """min L_ii^2: an upper bound of the smallest eigenvalue, ~0 when S is singular."""

@@ -11,6 +11,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from pipeline.adjust.pairs import PairPlan, build_plan
 from pipeline.camera import PARAM_INDEX, PARAM_NAMES
 from pipeline.orient.geometry import rotation_from_vector
 
@@ -40,7 +41,7 @@ class Layout:
     cam_index: np.ndarray      # (n_images, k) camera unknown of each estimated parameter
     cam_labels: tuple          # (name, image or None) of each camera unknown
     starts: np.ndarray         # (n_images + 1,) first observation of each image
-    pairs: tuple               # (a, b, obs of a, obs of b) for images a <= b sharing points
+    plan: PairPlan             # image pairs sharing free points (pairs.py)
 
     @property
     def n_images(self):
@@ -67,6 +68,24 @@ class Layout:
         """(n_images, 6 + k) reduced-system column of each image's local unknowns."""
         ext = 6 * np.arange(self.n_images)[:, None] + np.arange(6)
         return np.concatenate([ext, 6 * self.n_images + self.cam_index], axis=1)
+
+    @property
+    def shared_local(self):
+        """(k,) mask of the local columns that are the same unknown in every image (the
+        camera parameters of a common interior orientation)."""
+        common = np.array([self.cam_labels[c][1] is None for c in self.cam_index[0]], bool) \
+            if self.n_images else np.zeros(len(self.estimated), bool)
+        return np.concatenate([np.zeros(6, bool), common])
+
+    @property
+    def own_cols(self):
+        """(n_images, ko) reduced-system columns of each image's own local unknowns."""
+        return self.cols[:, ~self.shared_local]
+
+    @property
+    def shared_cols(self):
+        """(g,) reduced-system columns of the shared unknowns."""
+        return self.cols[0, self.shared_local] if self.n_images else np.zeros(0, int)
 
     @property
     def weighted(self):
@@ -102,22 +121,6 @@ def camera_unknowns(interior, estimated, images):
     return index, tuple(labels)
 
 
-def image_pairs(obs_image, obs_point, point_free, n_images, n_points):
-    """Pairs of images with common free points and the observations involved (a <= b)."""
-    table = np.full((n_images, n_points), -1, dtype=np.int64)
-    free = point_free[obs_point]
-    table[obs_image[free], obs_point[free]] = np.flatnonzero(free)
-    pairs = []
-    for a in range(n_images):
-        seen = table[a] >= 0
-        sub = table[a:, seen]
-        for offset in range(n_images - a):
-            common = sub[offset] >= 0
-            if common.any():
-                pairs.append((a, a + offset, table[a, seen][common], sub[offset][common]))
-    return tuple(pairs)
-
-
 def build_layout(model, sensor, settings, images, point_ids, roles, obs_image, obs_point,
                  obs_source, uv_px, sigma_px, point_reference, point_sigma_m):
     """Layout from cleaned observations (every index valid); observations are sorted here."""
@@ -144,7 +147,7 @@ def build_layout(model, sensor, settings, images, point_ids, roles, obs_image, o
                   np.asarray(obs_source)[order], np.asarray(uv_px)[order],
                   np.asarray(sigma_px)[order], point_free, sigma, point_reference, in_datum,
                   estimated, cam_index, labels, starts,
-                  image_pairs(obs_image, obs_point, point_free, n_img, n_pts))
+                  build_plan(obs_image, obs_point, point_free, n_img))
 
 
 def with_parameters(layout, names, interior="common"):
@@ -163,8 +166,7 @@ def subset_layout(layout, keep):
                    obs_source=layout.obs_source[keep], uv_px=layout.uv_px[keep],
                    sigma_px=layout.sigma_px[keep],
                    starts=np.searchsorted(obs_image, np.arange(layout.n_images + 1)),
-                   pairs=image_pairs(obs_image, obs_point, layout.point_free,
-                                     layout.n_images, layout.n_points))
+                   plan=build_plan(obs_image, obs_point, layout.point_free, layout.n_images))
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.adjust.datum import constraint_rhs, null_space, s_transform
-from pipeline.adjust.normal import equilibrated, pair_blocks
+from pipeline.adjust.normal import equilibrated, scatter_points
+from pipeline.adjust.pairs import pair_products
 from pipeline.errors import ConvergenceError
 from pipeline.orient.geometry import similarity_transform
 
@@ -43,22 +44,29 @@ def _weak_parameters(layout, vector):
 
 
 def _point_blocks(layout, reduced, m):
-    """Q_pp diagonal blocks (P, 3, 3) and Q_rp blocks per observation (N, 6 + k, 3)."""
-    vt = reduced.vt
-    qpp = reduced.ninv.copy()
-    qrp = np.zeros(vt.shape[:1] + vt.shape[:0:-1])  # (N, 6 + k, 3)
-    pt = layout.obs_point
-    rows, cols_b = pair_blocks(layout) if layout.pairs else (None, None)
-    for n, (a, b, ia, ib) in enumerate(layout.pairs):
-        m_ab = m[rows[n], cols_b[n]]
-        vt_a, vt_b = vt[ia], vt[ib]
-        mv_b = m_ab @ np.swapaxes(vt_b, 1, 2)
-        qrp[ia] -= mv_b
-        qpp[pt[ia]] += vt_a @ mv_b
-        if a != b:
-            mv_a = m_ab.T @ np.swapaxes(vt_a, 1, 2)
-            qrp[ib] -= mv_a
-            qpp[pt[ib]] += vt_b @ mv_a
+    """Q_pp diagonal blocks (P, 3, 3) and Q_rp blocks per observation (N, 6 + k, 3).
+
+    Q_rp(i) = -sum_j M(a_i, a_j) V_j^T over the rays j of observation i's point, with
+    V = N_pp^-1 N_pr (reduced.vt); then Q_pp = N_pp^-1 - sum_i V_i Q_rp(i). The image-own
+    columns need the M blocks of image pairs (pairs.py); the shared ones are summed per point.
+    """
+    vt, pt = reduced.vt, layout.obs_point
+    shared, own = layout.shared_local, layout.own_cols
+    plan = layout.plan
+    qrp = np.zeros((len(vt), vt.shape[2], 3))
+    vo = vt[:, :, ~shared]
+    if plan.n_pairs:
+        m_pairs = m[own[plan.pair_a][:, :, None], own[plan.pair_b][:, None, :]]
+        qrp[:, ~shared] = -pair_products(plan, m_pairs, vo)
+    if shared.any():
+        sc = layout.shared_cols
+        vs = scatter_points(vt[:, :, shared], layout)  # (P, 3, g)
+        m_os = m[own[:, :, None], sc][layout.obs_image]  # (N, ko, g)
+        qrp[:, ~shared] -= m_os @ np.swapaxes(vs[pt], 1, 2)
+        q_shared = scatter_points(np.swapaxes(m_os, 1, 2) @ np.swapaxes(vo, 1, 2), layout)
+        q_shared += m[np.ix_(sc, sc)] @ np.swapaxes(vs, 1, 2)
+        qrp[:, shared] = -q_shared[pt]
+    qpp = reduced.ninv - scatter_points(vt @ qrp, layout)
     qpp[~layout.point_free] = 0.0
     return qpp, qrp
 

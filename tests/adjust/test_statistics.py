@@ -34,15 +34,18 @@ def dense_jacobian(layout, lin):
     return jac[:, free], free
 
 
-@pytest.mark.parametrize("datum", ["free", "control"])
-def test_cofactors_match_dense_inverse(datum):
+@pytest.mark.parametrize("datum, interior", [("free", "common"), ("control", "common"),
+                                             ("free", "per_image_io"), ("control", "per_image")])
+def test_cofactors_match_dense_inverse(datum, interior):
     block = room_block(np.random.default_rng(4), n_points=40, noise_px=0.1, n_images=4)
     ref = block.reference
     sigma = ref.sigma_m.copy()
     sigma[:10] = 0.003  # weighted control points (used with datum control)
     roles = ["control"] * 25 + ["check"] * (len(ref.ids) - 25)  # free points in both datums
     ref = dataclasses.replace(ref, sigma_m=sigma, roles=tuple(roles))
-    settings = AdjustmentConfig(datum=datum, outlier_rejection=False)
+    # Per-image interiors: fewer parameters, so the 4-image block still determines them.
+    few = {} if interior == "common" else {"parameters": ("c", "x0", "y0", "A1", "A2", "A3")}
+    settings = AdjustmentConfig(datum=datum, outlier_rejection=False, interior=interior, **few)
     layout, state, _ = prepare(block.observations, ref, block.camera, settings)
     state, lin, normals, _ = levenberg_marquardt(layout, state)
     cov = covariance(layout, state, lin, normals)

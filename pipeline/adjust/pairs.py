@@ -1,0 +1,94 @@
+"""Which image pairs share points, as flat index arrays: the sparsity of the reduced system.
+
+Eliminating a point couples every two images that observe it. For each free point and each
+two of its observations i <= j (image a_i <= a_j, i == j included) there is one "ray pair";
+ray pairs are sorted by their image pair (a, b), so a sum over the common points of an image
+pair is one contiguous segment (np.add.reduceat). Building this once per layout costs one
+sort; it replaces a loop over image pairs whose count grows with images^2.
+
+The local columns of an image (6 exterior + k camera unknowns) are split into the image's own
+columns (exterior, per-image camera parameters) and the columns shared by every image (a
+common camera): only the own ones need pair blocks; the shared ones are summed per point.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+CHUNK = 1 << 19  # ray pairs per product batch: bounds the temporary memory (~100 MB)
+
+
+@dataclass(frozen=True)
+class PairPlan:
+    ray_i: np.ndarray     # (T,) first observation of each ray pair, sorted by image pair
+    ray_j: np.ndarray     # (T,) second observation
+    segments: np.ndarray  # (n_pairs + 1,) first ray pair of each image pair, and T
+    pair_a: np.ndarray    # (n_pairs,) image a of each pair (a <= b)
+    pair_b: np.ndarray    # (n_pairs,) image b
+
+    @property
+    def n_pairs(self):
+        return len(self.pair_a)
+
+
+def point_groups(obs_point, point_free):
+    """[(points (P_m,), observations (P_m, m))] of the free points with m rays, for each m.
+    Within a point, observations keep their order (by image)."""
+    free = np.flatnonzero(point_free[obs_point])
+    order = free[np.argsort(obs_point[free], kind="stable")]
+    points, starts, counts = np.unique(obs_point[order], return_index=True, return_counts=True)
+    groups = []
+    for m in np.unique(counts):
+        pick = counts == m
+        groups.append((points[pick], order[starts[pick][:, None] + np.arange(m)]))
+    return groups
+
+
+def build_plan(obs_image, obs_point, point_free, n_images):
+    """The PairPlan of observations sorted by image."""
+    firsts, seconds = [], []
+    for _, obs in point_groups(obs_point, point_free):
+        iu, ju = np.triu_indices(obs.shape[1])
+        firsts.append(obs[:, iu].ravel())
+        seconds.append(obs[:, ju].ravel())
+    ray_i = np.concatenate(firsts) if firsts else np.zeros(0, np.int64)
+    ray_j = np.concatenate(seconds) if seconds else np.zeros(0, np.int64)
+    key = obs_image[ray_i].astype(np.int64) * n_images + obs_image[ray_j]
+    order = np.argsort(key, kind="stable")
+    ray_i, ray_j, key = ray_i[order], ray_j[order], key[order]
+    first = np.flatnonzero(np.r_[True, key[1:] != key[:-1]]) if len(key) else np.zeros(0, int)
+    return PairPlan(ray_i, ray_j, np.append(first, len(key)), key[first] // n_images,
+                    key[first] % n_images)
+
+
+def _batches(plan):
+    """(first pair, last pair + 1) ranges of about CHUNK ray pairs each."""
+    cuts = np.searchsorted(plan.segments, np.arange(0, plan.segments[-1], CHUNK))
+    cuts = np.unique(np.append(cuts, plan.n_pairs))
+    return zip(cuts[:-1], cuts[1:])
+
+
+def pair_sums(plan, left, right):
+    """(n_pairs, q, r): for each image pair the sum over its ray pairs of left_i^T right_j,
+    left (N, 3, q) and right (N, 3, r) per observation."""
+    out = np.empty((plan.n_pairs, left.shape[2], right.shape[2]))
+    for p0, p1 in _batches(plan):
+        t0, t1 = plan.segments[p0], plan.segments[p1]
+        prod = np.einsum("txa,txb->tab", left[plan.ray_i[t0:t1]], right[plan.ray_j[t0:t1]])
+        out[p0:p1] = np.add.reduceat(prod, plan.segments[p0:p1] - t0, axis=0)
+    return out
+
+
+def pair_products(plan, blocks, x):
+    """(N, q, 3): for each observation i the sum over the rays j of its point of
+    B(a_i, a_j) x_j^T, x (N, 3, q), with blocks (n_pairs, q, q) the (a, b) blocks of a
+    symmetric matrix B (the (b, a) block is the transpose)."""
+    out = np.zeros((len(x), blocks.shape[1], 3))
+    for p0, p1 in _batches(plan):
+        t0, t1 = plan.segments[p0], plan.segments[p1]
+        i, j = plan.ray_i[t0:t1], plan.ray_j[t0:t1]
+        b = blocks[np.repeat(np.arange(p0, p1), np.diff(plan.segments[p0:p1 + 1]))]
+        np.add.at(out, i, np.einsum("tab,txb->tax", b, x[j]))
+        off = i != j
+        np.add.at(out, j[off], np.einsum("tab,txa->tbx", b[off], x[i[off]]))
+    return out

@@ -7,13 +7,13 @@ points are unknowns, their reference coordinates (truth + 2 cm noise) only start
 ten camera parameters estimated, the engine's own start exteriors (inside the timed call), no
 data snooping (each round of it is one more solve of the same size).
 
-Each case runs in its own process (`python -m bench.peers.scaling IMAGES POINTS [RAYS]`
-prints one JSON line), so that the peak resident set size (getrusage maxrss) belongs to that
-case alone; the increase over the maxrss after building the block is the adjustment's.
+Each case runs in a freshly started process (`python -m bench.peers.scaling IMAGES POINTS
+[RAYS]` prints one JSON line). The peak resident set size is read from /proc (VmHWM of the
+process's own address space); it is reset after the block is built, so the adjustment's peak
+and its increase over the resident size before it are its own.
 """
 
 import json
-import resource
 import sys
 import time
 
@@ -41,35 +41,71 @@ def hall_points(rng, n):
     return xyz, normals
 
 
+def _observe(truth, rotations, exteriors, points, normals, img, pt):
+    """uv (M, 2) of candidate pairs (image img[k], point pt[k]) and whether it is measured:
+    imaged on the sensor, within 90 degrees of the axis, not at a grazing angle."""
+    delta = points[pt] - exteriors[img, :3]
+    cam = (delta[:, None, :] @ rotations[img])[:, 0]  # x^T = (X - X0)^T R
+    uv, ok = truth.project_px(cam)
+    facing = -(delta * normals[pt]).sum(-1) / np.linalg.norm(delta, axis=-1)
+    return uv, ok & (incidence_angle(cam) < np.pi / 2) & (facing > np.cos(np.radians(80)))
+
+
+def _all_pairs(n_images, n_points):
+    for i in range(n_images):  # per image: memory stays O(points)
+        yield np.full(n_points, i), np.arange(n_points)
+
+
+def _capped_pairs(rng, n_images, n_points, rays, observe):
+    """(image, point) of `rays` random images among those that measure each point: 4 x rays
+    candidate images per point are drawn and checked, so memory stays O(points x rays)
+    however many images there are (a dense images x points table of a 1000-image block would
+    be 1.6 GB)."""
+    cand = np.sort(rng.integers(0, n_images, (n_points, 4 * rays)), axis=1)
+    valid = np.ones(cand.shape, bool)
+    valid[:, 1:] = cand[:, 1:] != cand[:, :-1]  # drawn twice: once
+    pt = np.broadcast_to(np.arange(n_points)[:, None], cand.shape)
+    seen = observe(cand.ravel(), pt.ravel()).reshape(cand.shape) & valid
+    keys = np.where(seen, rng.random(cand.shape), np.inf)
+    pick = np.argsort(keys, axis=1)[:, :rays]
+    keep = np.take_along_axis(seen, pick, 1)
+    return np.take_along_axis(cand, pick, 1)[keep], np.take_along_axis(pt, pick, 1)[keep]
+
+
 def hall_block(n_images, n_points, seed=0, rays=None, noise_px=0.1):
     """(Observations, Reference, truth Camera) of a hall block; targets seen in < 2 images
-    are dropped, so the block may hold slightly fewer than n_points."""
+    are dropped, so the block may hold slightly fewer than n_points. With `rays`, each
+    target is measured in at most that many images, chosen at random."""
     rng = np.random.default_rng(seed)
     truth = Camera("equisolid", *SENSOR, parameter_vector(PAPER_PARAMS))
     points, normals = hall_points(rng, n_points)
     positions = rng.uniform([2.0, 2.0, 1.0], HALL_M - [2.0, 2.0, 2.0], (n_images, 3))
     directions = rng.normal(size=(n_images, 3)) * [1.0, 1.0, 0.7]
     directions[:, 2] = np.abs(directions[:, 2])
-    exteriors = [look_exterior(p, d, r) for p, d, r in
-                 zip(positions, directions, rng.uniform(-180, 180, n_images))]
-    uv = np.zeros((n_images, n_points, 2))
-    seen = np.zeros((n_images, n_points), bool)
-    for i, ext in enumerate(exteriors):  # per image: memory stays O(points)
-        delta = points - ext[:3]
-        cam = delta @ rotation_matrix(ext[3:])
-        uv[i], ok = truth.project_px(cam)
-        facing = -(delta * normals).sum(-1) / np.linalg.norm(delta, axis=-1)
-        seen[i] = ok & (incidence_angle(cam) < np.pi / 2) & (facing > np.cos(np.radians(80)))
-    if rays is not None:  # keep `rays` random images of each point
-        keys = np.where(seen, rng.random(seen.shape), np.inf)
-        rank = np.argsort(np.argsort(keys, axis=0), axis=0)
-        seen &= rank < rays
-    seen &= seen.sum(0) >= 2
-    img, pt = np.nonzero(seen)
-    kept = np.flatnonzero(seen.any(0))
+    exteriors = np.array([look_exterior(p, d, r) for p, d, r in
+                          zip(positions, directions, rng.uniform(-180, 180, n_images))])
+    rotations = rotation_matrix(exteriors[:, 3:])
+
+    def observe(img, pt):
+        return _observe(truth, rotations, exteriors, points, normals, img, pt)[1]
+
+    if rays is None:
+        pairs = [(i[m], p[m]) for i, p in _all_pairs(n_images, n_points)
+                 for m in [observe(i, p)]]
+        img, pt = (np.concatenate(x) for x in zip(*pairs))
+    else:
+        img, pt = _capped_pairs(rng, n_images, n_points, rays, observe)
+    counts = np.bincount(pt, minlength=n_points)
+    keep = counts[pt] >= 2
+    img, pt = img[keep], pt[keep]
+    order = np.lexsort((pt, img))
+    img, pt = img[order], pt[order]
+    uv = _observe(truth, rotations, exteriors, points, normals, img, pt)[0]
+    kept = np.flatnonzero(counts >= 2)
     ids = np.array([f"P{j}" for j in range(n_points)], dtype=object)
-    obs = Observations(tuple(f"im{i:03d}" for i in img), tuple(ids[pt]),
-                       uv[img, pt] + rng.normal(0.0, noise_px, (len(img), 2)),
+    names = np.array([f"im{i:04d}" for i in range(n_images)], dtype=object)
+    obs = Observations(tuple(names[img]), tuple(ids[pt]),
+                       uv + rng.normal(0.0, noise_px, (len(img), 2)),
                        np.full((len(img), 2), np.nan), {})
     start = points[kept] + rng.normal(0.0, 0.02, (len(kept), 3))
     ref = Reference(tuple(ids[kept]), start, np.full((len(kept), 3), np.nan),
@@ -77,8 +113,21 @@ def hall_block(n_images, n_points, seed=0, rays=None, noise_px=0.1):
     return obs, ref, truth
 
 
-def maxrss_mb():
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
+def _status_mb(field):
+    """VmHWM / VmRSS of this process in MB from /proc: the peak belongs to this process's own
+    address space, unlike getrusage's maxrss, which after fork + exec carries the parent's
+    peak (a child of a 313 MB parent reported 313 MB)."""
+    with open("/proc/self/status", encoding="ascii") as handle:
+        for line in handle:
+            if line.startswith(field + ":"):
+                return int(line.split()[1]) / 1024.0  # kB
+    raise RuntimeError(f"no {field} in /proc/self/status")
+
+
+def _reset_peak():
+    """Restart VmHWM at the current RSS (Linux >= 4.0), so the peak is the adjustment's."""
+    with open("/proc/self/clear_refs", "w", encoding="ascii") as handle:
+        handle.write("5")
 
 
 def measure(n_images, n_points, rays=None, seed=0):
@@ -92,16 +141,19 @@ def measure(n_images, n_points, rays=None, seed=0):
     # One adjustment: data snooping would add a re-solve per round of removals.
     settings = AdjustmentConfig(mode="bundle", datum="free", sigma_px=0.1,
                                 outlier_rejection=False)
-    before = maxrss_mb()
+    block_mb = _status_mb("VmHWM")
+    _reset_peak()
+    before = _status_mb("VmRSS")
     start = time.perf_counter()
     result = adjust(obs, ref, camera, settings)
     wall = time.perf_counter() - start
-    after = maxrss_mb()
+    after = _status_mb("VmHWM")
     return {"images": n_images, "points": len(ref.ids), "rays": rays, "observations": len(obs),
             "unknowns": 6 * n_images + 10 + 3 * len(ref.ids), "wall_s": wall,
             "iterations": int(result.iterations), "sigma0_px": float(result.sigma0_px),
-            "converged": bool(result.converged), "peak_rss_mb": after,
-            "adjust_rss_mb": after - before}
+            "converged": bool(result.converged), "peak_rss_mb": max(after, block_mb),
+            "adjust_peak_mb": after, "adjust_rss_mb": after - before,
+            "cpu_s": time.process_time()}
 
 
 if __name__ == "__main__":

@@ -17,6 +17,9 @@ much of the object, nearly all do), and it is factorised by LAPACK's Cholesky.
 from dataclasses import dataclass
 
 import numpy as np
+# Imported with the module, before adjust() limits BLAS threads: scipy brings its own BLAS,
+# which a limit set before it is loaded does not reach.
+from scipy.linalg import cho_factor, cho_solve, lapack
 
 from pipeline.adjust.pairs import pair_sums
 from pipeline.errors import ConvergenceError
@@ -136,12 +139,13 @@ class Normals:
             s[cols[off], rows[off]] -= blocks[off]  # the (b, a) blocks, transposed
         if shared.any():
             ws = scatter_points(self.wt[:, :, shared], layout)  # (P, 3, g) per point
-            own_shared = np.einsum("nxa,nxb->nab", vo, ws[layout.obs_point])
+            own_shared = np.swapaxes(vo, 1, 2) @ ws[layout.obs_point]
             own_shared = np.add.reduceat(own_shared, layout.starts[:-1], axis=0)
             sc = layout.shared_cols
             s[own[:, :, None], sc] -= own_shared
             s[sc[:, None], own[:, None, :]] -= np.swapaxes(own_shared, 1, 2)
-            s[np.ix_(sc, sc)] -= np.einsum("pxa,pxb->ab", ninv @ ws, ws)
+            vs = (ninv @ ws).reshape(-1, len(sc))
+            s[np.ix_(sc, sc)] -= vs.T @ ws.reshape(-1, len(sc))
         return Reduced(self, 0.5 * (s + s.T), ninv, vt)
 
 
@@ -192,8 +196,6 @@ class Factor:
     """Cholesky factor (LAPACK) of the equilibrated S (see `equilibrated`)."""
 
     def __init__(self, s, null_space=None):
-        from scipy.linalg import cho_factor
-
         scaled, self.d = equilibrated(s, null_space)
         # LinAlgError unless positive definite
         self.lower = cho_factor(scaled, lower=True, overwrite_a=True, check_finite=False)
@@ -203,15 +205,11 @@ class Factor:
         self.pivots = pivots
 
     def solve(self, rhs):
-        from scipy.linalg import cho_solve
-
         d = self.d.reshape((-1,) + (1,) * (np.ndim(rhs) - 1))
         return d * cho_solve(self.lower, d * rhs, check_finite=False)
 
     def inverse(self):
         """S^-1 from the factor (LAPACK potri: n^3 / 3 after the factorisation)."""
-        from scipy.linalg import lapack
-
         inv, info = lapack.dpotri(self.lower[0], lower=1)
         if info != 0:
             raise np.linalg.LinAlgError("inverse of the factor failed")

@@ -74,7 +74,7 @@ def pair_sums(plan, left, right):
     out = np.empty((plan.n_pairs, left.shape[2], right.shape[2]))
     for p0, p1 in _batches(plan):
         t0, t1 = plan.segments[p0], plan.segments[p1]
-        prod = np.einsum("txa,txb->tab", left[plan.ray_i[t0:t1]], right[plan.ray_j[t0:t1]])
+        prod = np.swapaxes(left[plan.ray_i[t0:t1]], 1, 2) @ right[plan.ray_j[t0:t1]]
         out[p0:p1] = np.add.reduceat(prod, plan.segments[p0:p1] - t0, axis=0)
     return out
 
@@ -88,7 +88,7 @@ def pair_products(plan, blocks, x):
         t0, t1 = plan.segments[p0], plan.segments[p1]
         i, j = plan.ray_i[t0:t1], plan.ray_j[t0:t1]
         b = blocks[np.repeat(np.arange(p0, p1), np.diff(plan.segments[p0:p1 + 1]))]
-        np.add.at(out, i, np.einsum("tab,txb->tax", b, x[j]))
+        np.add.at(out, i, b @ np.swapaxes(x[j], 1, 2))
         off = i != j
-        np.add.at(out, j[off], np.einsum("tab,txa->tbx", b[off], x[i[off]]))
+        np.add.at(out, j[off], np.swapaxes(b[off], 1, 2) @ np.swapaxes(x[i[off]], 1, 2))
     return out

@@ -19,6 +19,9 @@ from pipeline.orient.resection import forward_intersection, robust_resection
 
 log = logging.getLogger(__name__)
 START_THRESHOLD = 0.05  # RANSAC gate of the start resections, of the sensor diagonal
+# The start resections are refined on at most this many inliers: the bundle re-estimates
+# every exterior anyway, and a pose from 300 points is far inside its convergence range.
+START_REFINE_POINTS = 300
 
 
 def _names(items, limit=5):
@@ -93,17 +96,26 @@ def nominal_camera(camera_cfg):
                   camera_cfg.pixel_size_mm, parameter_vector(c=camera_cfg.c_mm))
 
 
-def _start_exteriors(obs, ref_index, reference, names, camera, initial, rng, warnings, mode):
+def _codes(keys, index):
+    """(N,) int array of index[key] for each key, -1 where absent."""
+    return np.fromiter((index.get(k, -1) for k in keys), np.int64, len(keys))
+
+
+def _start_exteriors(uv, img_code, ref_code, usable, reference, names, camera, initial, rng,
+                     warnings, mode):
+    """Exteriors {name: (6,)} by robust resection of each image's reference points."""
     gate = START_THRESHOLD * math.hypot(camera.width_px, camera.height_px)
-    images = np.array(obs.images, dtype=object)
+    rows = np.flatnonzero(usable & (ref_code >= 0))
+    rows = rows[np.argsort(img_code[rows], kind="stable")]  # grouped by image, input order
+    bounds = np.searchsorted(img_code[rows], np.arange(len(names) + 1))
     exteriors = {}
-    for name in names:
+    for a, name in enumerate(names):
         if initial is not None and name in initial:
             exteriors[name] = np.asarray(initial[name], float)
             continue
-        rows = [i for i in np.flatnonzero(images == name) if obs.ids[i] in ref_index]
-        xyz = reference.xyz_m[[ref_index[obs.ids[i]] for i in rows]]
-        est = robust_resection(obs.uv_px[rows], xyz, camera, rng=rng, threshold_px=gate)
+        mine = rows[bounds[a]:bounds[a + 1]]
+        est = robust_resection(uv[mine], reference.xyz_m[ref_code[mine]], camera, rng=rng,
+                               threshold_px=gate, max_refine=START_REFINE_POINTS)
         if not est.ok:
             if mode == "resection":
                 raise InputError(f"image {name}: no start orientation: {est.message}")
@@ -119,17 +131,27 @@ def prepare(observations, reference, camera_cfg, settings, initial=None, rng=Non
     warnings = Warnings()
     sigma = _check_observations(observations, settings)
     names = _images(observations, settings)
-    ref_index = reference.index()
-    roles = dict(zip(reference.ids, reference.roles))
     obs = observations
+    # Names as integer codes once; everything below is array work.
+    img_code = _codes(obs.images, {n: a for a, n in enumerate(names)})
+    ref_code = _codes(obs.ids, reference.index())
+    id_index = {}
+    pid_code = np.fromiter((id_index.setdefault(i, len(id_index)) for i in obs.ids), np.int64,
+                           len(obs))
+    all_ids = list(id_index)
+    point_ref = np.full(len(all_ids), -1)
+    point_ref[pid_code] = ref_code
+    ref_roles = np.array(reference.roles, dtype=object)
     keep = np.ones(len(obs), bool)
-    unknown = sorted({i for i in obs.ids if i not in ref_index})
-    if unknown and settings.mode == "resection":
-        warnings.add(f"ids not in reference.csv left out: {_names(unknown)}")
-        keep &= np.array([i in ref_index for i in obs.ids])
-    elif unknown:
-        warnings.add(f"ids not in reference.csv adjusted as tie points (start values by "
-                     f"forward intersection): {_names(unknown)}")
+    in_ref = ref_code >= 0
+    if not in_ref.all():
+        unknown = sorted(all_ids[p] for p in np.flatnonzero(point_ref < 0))
+        if settings.mode == "resection":
+            warnings.add(f"ids not in reference.csv left out: {_names(unknown)}")
+            keep &= in_ref
+        else:
+            warnings.add(f"ids not in reference.csv adjusted as tie points (start values by "
+                         f"forward intersection): {_names(unknown)}")
     off = _off_sensor(obs, camera_cfg)
     if off.any():
         pairs = [f"{obs.images[k]}/{obs.ids[k]}" for k in np.flatnonzero(off)]
@@ -137,46 +159,52 @@ def prepare(observations, reference, camera_cfg, settings, initial=None, rng=Non
                      f"{camera_cfg.width_px} x {camera_cfg.height_px} px sensor left out: "
                      f"{_names(pairs)}; check camera.width_px / height_px")
         keep &= ~off
-    _check_coincident(reference, set(obs.ids))
+    _check_coincident(reference, np.unique(ref_code[in_ref]))
     if settings.mode == "resection":
-        checks = np.array([roles.get(i) == "check" for i in obs.ids])
+        checks = in_ref & (ref_roles[ref_code] == "check")
         if checks.any():
             warnings.add(f"resection: {int(checks.sum())} check-point observations not used")
         keep &= ~checks
     camera = nominal_camera(camera_cfg)
     start = None if initial is None else dict(initial.get("exteriors", {}))
-    exteriors = _start_exteriors(obs.subset(keep), ref_index, reference, names, camera, start,
-                                 rng, warnings, settings.mode)
-    keep &= np.array([img in exteriors for img in obs.images])
+    exteriors = _start_exteriors(obs.uv_px, img_code, ref_code, keep, reference, names, camera,
+                                 start, rng, warnings, settings.mode)
+    oriented = np.array([n in exteriors for n in names], bool)
+    keep &= oriented[img_code]
+    obs_image = np.where(oriented[img_code], np.cumsum(oriented)[img_code] - 1, -1)
     names = [n for n in names if n in exteriors]
-    img_index = {n: a for a, n in enumerate(names)}
-    point_ids = list(dict.fromkeys(i for i, k in zip(obs.ids, keep) if k))
-    pt_index = {p: i for i, p in enumerate(point_ids)}
-    obs_image = np.array([img_index.get(n, -1) for n in obs.images])
-    obs_point = np.array([pt_index.get(p, -1) for p in obs.ids])
+    # Points in first-seen order among the kept observations.
+    used, first = np.unique(pid_code[keep], return_index=True)
+    used = used[np.argsort(first)]
+    point_code = np.full(len(all_ids), -1)
+    point_code[used] = np.arange(len(used))
+    obs_point = point_code[pid_code]
+    point_ids = [all_ids[p] for p in used]
     rot = rotation_matrix(np.array([exteriors[n][3:] for n in names]).reshape(-1, 3))
     centre = np.array([exteriors[n][:3] for n in names]).reshape(-1, 3)
+    refp = point_ref[used]
+    has = refp >= 0
     xyz = np.full((len(point_ids), 3), np.nan)
     psig = np.full((len(point_ids), 3), np.nan)
-    for p, pid in enumerate(point_ids):
-        if pid in ref_index:
-            xyz[p] = reference.xyz_m[ref_index[pid]]
-            psig[p] = reference.sigma_m[ref_index[pid]]
+    xyz[has] = reference.xyz_m[refp[has]]
+    psig[has] = reference.sigma_m[refp[has]]
     keep = _drop_unimageable(obs, keep, obs_image, obs_point, xyz, rot, centre, camera, names,
                              point_ids, warnings)
     points = _tie_points(obs, keep, obs_image, obs_point, xyz, rot, centre, camera, point_ids,
                          warnings)
     keep &= np.isfinite(points[np.maximum(obs_point, 0)]).all(1)
-    keep = _enough_rays(keep, obs_image, obs_point, settings, names, point_ids, ref_index,
-                        reference, warnings)
+    control_ok = has & (ref_roles[np.maximum(refp, 0)] == "control")
+    keep = _enough_rays(keep, obs_image, obs_point, settings, names, point_ids, control_ok,
+                        warnings)
     rows = np.flatnonzero(keep)
     used_img, obs_img = np.unique(obs_image[rows], return_inverse=True)
     used_pt, obs_pt = np.unique(obs_point[rows], return_inverse=True)
     names = [names[a] for a in used_img]
+    point_roles = np.where(has, ref_roles[np.maximum(refp, 0)], "tie")[used_pt]
     point_ids = [point_ids[p] for p in used_pt]
     layout = build_layout(
         camera_cfg.model, (camera_cfg.width_px, camera_cfg.height_px, camera_cfg.pixel_size_mm),
-        settings, names, point_ids, [roles.get(p, "tie") for p in point_ids], obs_img,
+        settings, names, point_ids, list(point_roles), obs_img,
         obs_pt, rows, obs.uv_px[rows], sigma[rows], xyz[used_pt], psig[used_pt])
     start_params = (initial or {}).get("params", {})
     params = np.array([start_params.get(n, camera.params) for n in names], float)
@@ -185,10 +213,9 @@ def prepare(observations, reference, camera_cfg, settings, initial=None, rng=Non
     return layout, state, warnings
 
 
-def _check_coincident(reference, observed):
-    """Different observed ids at the same reference coordinates (within 0.1 mm): a typo that
-    would make one of them a gross error of object space."""
-    pick = [i for i, pid in enumerate(reference.ids) if pid in observed]
+def _check_coincident(reference, pick):
+    """Different observed ids (reference rows `pick`) at the same reference coordinates
+    (within 0.1 mm): a typo that would make one of them a gross error of object space."""
     if len(pick) < 2:
         return
     _, inverse, counts = np.unique(np.round(reference.xyz_m[pick] / 1e-4), axis=0,
@@ -244,15 +271,13 @@ def _tie_points(obs, keep, obs_image, obs_point, xyz, rot, centre, camera, point
     return points
 
 
-def _enough_rays(keep, obs_image, obs_point, settings, names, point_ids, ref_index, reference,
-                 warnings):
-    """Leave out points with one ray (bundle) and images with too few points, until stable."""
+def _enough_rays(keep, obs_image, obs_point, settings, names, point_ids, control, warnings):
+    """Leave out points with one ray (bundle) and images with too few points, until stable;
+    `control` (P,) marks the points with reference coordinates and role control."""
     need = min_points(settings)
     keep = keep.copy()
-    fixed_ok = np.zeros(len(point_ids), bool)  # control points also work with one ray
-    if settings.mode == "bundle" and settings.datum == "control":
-        for p, pid in enumerate(point_ids):
-            fixed_ok[p] = pid in ref_index and reference.roles[ref_index[pid]] == "control"
+    # control points also work with one ray
+    fixed_ok = control & (settings.mode == "bundle") & (settings.datum == "control")
     while True:
         rays = np.bincount(obs_point[keep], minlength=len(point_ids))
         single = (rays == 1) & ~fixed_ok & (settings.mode == "bundle")

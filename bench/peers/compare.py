@@ -63,6 +63,13 @@ def run(seeds=SEEDS, scenarios=tuple(SCENARIOS), chosen=None, **scenario_kwargs)
                     if chosen is None or method in chosen}
             records += [evaluate(scenario, f) for f in fits.values()]
             mine = fits.get(ours.METHOD)
+            fisheye = fits.get(opencv_fisheye.METHOD)
+            if mine is not None and mine.ok and fisheye is not None and fisheye.ok:
+                # End to end, both from their own start values, alternated in one run.
+                fisheye_call = opencv_fisheye.calibrate_call(
+                    scenario, fisheye.extra["max_incidence_deg"])[0]
+                mine.extra["paired_speedup_vs_fisheye"] = paired_ratio(
+                    ours.adjust_call(scenario), fisheye_call)
             if starts is not None and mine is not None and mine.ok:
                 scipy_call = scipy_baseline.solve_call(scenario, starts)
                 mine.extra["paired_speedup_vs_scipy"] = paired_ratio(
@@ -129,7 +136,8 @@ def accuracy_rows(records, scenario):
 
 
 ACCURACY_HEADERS = ("method", "success", "wall s (median)", "reproj. RMS px",
-                    "grid RMS px", "grid max px", "grid rays failed", "held-out RMS px",
+                    "grid RMS px", "grid max px", "grid rays failed",
+                    "held-out RMS px (OpenCV: pose per view, ours/scipy: per image)",
                     "held-out failed", "notes")
 
 
@@ -168,8 +176,9 @@ def _best(records, scenario, method_names, key):
 
 def goal_rows(records):
     """Per scenario: is ours more accurate than the OpenCV calibrators (scipy fits our model
-    to the same minimum: equal accuracy is expected there), >= 5x faster than scipy from the
-    same start, no slower than cv2.fisheye end to end, and consistent with its own covariance
+    to the same minimum: equal accuracy is expected there), >= 5x faster than scipy (best
+    configuration) from the same start, no slower than cv2.fisheye (defaults) end to end,
+    both paired, and consistent with its own covariance
     (the grid RMS its parameter covariance predicts; parameter z-scores (estimate - truth) /
     std with RMS ~ 1)?"""
     rows = []
@@ -186,8 +195,8 @@ def goal_rows(records):
         scipy_grid = _accuracy(records, scenario, scipy_baseline.METHOD, "grid")
         speedup = median([r.fit.extra.get("paired_speedup_vs_scipy", np.nan) for r in mine])
         same_job = median([r.fit.extra.get("paired_speedup_same_job", np.nan) for r in mine])
-        vs_fisheye = _wall(records, scenario, opencv_fisheye.METHOD) / _wall(
-            records, scenario, ours.METHOD)
+        vs_fisheye = median([r.fit.extra.get("paired_speedup_vs_fisheye", np.nan)
+                             for r in mine])
         predicted = quadratic_mean([r.fit.extra.get("predicted_grid_rms_px", np.nan)
                                     for r in mine])
         ratio = grid / predicted
@@ -215,7 +224,7 @@ def goal_rows(records):
 GOAL_HEADERS = ("scenario", "grid RMS px: ours vs best OpenCV",
                 "held-out RMS px: ours vs best OpenCV", "grid RMS px: ours vs scipy (same model)",
                 "speed vs scipy, same start, paired (>= 5x)",
-                "speed vs cv2.fisheye, end to end (>= 1x)",
+                "speed vs cv2.fisheye defaults, end to end, paired (>= 1x)",
                 "grid RMS px: ours vs predicted by its covariance", "parameter z-score RMS (~1)")
 
 
@@ -235,8 +244,14 @@ def section(seeds=SEEDS):
         f"{', '.join(map(str, seeds))}. Every method gets the same observations and the same "
         "known 3D points; the OpenCV calibrators get them as one planar view per room face and "
         "image. RMS values are over seeds; grid and held-out numbers are pixel distances "
-        "|uv_fit - uv_truth|, the reprojection RMS is per coordinate. Wall time: the fit call "
-        "only, median of 5, one thread for BLAS and OpenCV; load average at the start "
+        "|uv_fit - uv_truth|, the reprojection RMS is per coordinate. Held-out points are not "
+        "compared like with like: an OpenCV calibrator predicts them with the pose of their "
+        "planar view (fitted on that face's points of the image, as few as 8), ours and scipy "
+        "with the one pose of the whole image. Peers in their best configuration: "
+        "scipy with jac_sparsity and x_scale='jac', cv2.fisheye at its default termination "
+        "criteria. Speed ratios are paired: the two calls alternate in one run. Wall time: "
+        "the fit call only, median of 5, one thread for BLAS and OpenCV; load average at the "
+        "start "
         f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores. Method: docs/benchmarks.md.",
         accuracy_table(records),
         "### Goals",

@@ -8,7 +8,7 @@ Such observations are left out of the fit (counted), and such grid rays count as
 import cv2
 import numpy as np
 
-from bench.peers.planar import CRITERIA, finish, intrinsic_guess, opencv_error, opencv_inputs
+from bench.peers.planar import finish, intrinsic_guess, opencv_error, opencv_inputs
 from bench.peers.result import REPEATS, failed, timed
 from bench.peers.scenario import planar_views
 
@@ -34,17 +34,26 @@ def lens(K, D):
     return project_cv
 
 
-def calibrate(scenario, max_incidence_deg, repeats, flags):
-    """One cv2.fisheye.calibrate on the views below max_incidence_deg: (outputs, wall, views,
-    dropped); raises cv2.error as OpenCV does."""
+def calibrate_call(scenario, max_incidence_deg, flags=FLAGS):
+    """(zero-argument cv2.fisheye.calibrate call on the views below max_incidence_deg, views,
+    dropped)."""
     views, dropped = planar_views(scenario, max_incidence_deg=max_incidence_deg)
     objects, images = opencv_inputs(views)
     size = (scenario.truth.width_px, scenario.truth.height_px)
     k0 = intrinsic_guess(scenario.truth)
 
     def call():
+        # OpenCV's default termination (100 iterations, eps DBL_EPSILON): what a user runs;
+        # a tighter criterion only adds iterations at the same accuracy.
         return cv2.fisheye.calibrate(objects, images, size, k0.copy(), np.zeros((4, 1)),
-                                     flags=flags, criteria=CRITERIA)
+                                     flags=flags)
+    return call, views, dropped
+
+
+def calibrate(scenario, max_incidence_deg, repeats, flags):
+    """One cv2.fisheye.calibrate on the views below max_incidence_deg: (outputs, wall, views,
+    dropped); raises cv2.error as OpenCV does."""
+    call, views, dropped = calibrate_call(scenario, max_incidence_deg, flags)
     outputs, wall = timed(call, repeats)
     return outputs, wall, views, dropped
 

@@ -14,6 +14,7 @@ import numpy as np
 from bench.peers.accuracy import grid_limit_deg, predicted_grid_rms
 from bench.peers.result import REPEATS, Fit, camera_projections, failed, rms_per_coordinate, timed
 from bench.peers.scenario import NOMINAL_C_MM
+from pipeline.adjust import adjust
 from pipeline.camera import PARAM_NAMES, Camera, project_object
 from pipeline.config import AdjustmentConfig, CameraConfig
 from pipeline.errors import PipelineError
@@ -30,15 +31,6 @@ def camera_config(truth, model=None):
 def settings(**changes):
     base = AdjustmentConfig()
     return dataclasses.replace(base, **dict(dict(mode="bundle", datum="control"), **changes))
-
-
-def adjust_function():
-    """pipeline.adjust.adjust, or None while that stage is not there."""
-    try:
-        from pipeline.adjust import adjust
-    except ImportError:
-        return None
-    return adjust
 
 
 def parameter_z_scores(result_json, truth_params):
@@ -67,10 +59,7 @@ def parameter_covariance(result):
 
 def adjust_call(scenario, parameters=PARAM_NAMES, starts=None, **changes):
     """A zero-argument call of adjust() on the scenario (from `starts` (n_images, 6) if given;
-    `changes` to the adjustment settings), or None while pipeline.adjust is not there."""
-    adjust = adjust_function()
-    if adjust is None:
-        return None
+    `changes` to the adjustment settings)."""
     camera = camera_config(scenario.truth)
     config = settings(parameters=tuple(parameters), sigma_px=scenario.noise_px, **changes)
     observations, reference = scenario.observations, scenario.reference
@@ -82,8 +71,6 @@ def fit(scenario, repeats=REPEATS, parameters=PARAM_NAMES, method=METHOD, starts
     """Our calibration from its own start values (timed end to end, like the OpenCV calls);
     with `starts` (n_images, 6) also timed from those, the scipy baseline's start."""
     call = adjust_call(scenario, parameters)
-    if call is None:
-        return failed(method, "pipeline.adjust.adjust not available")
     try:
         result, wall = timed(call, repeats)
         if starts is not None:

@@ -1,5 +1,9 @@
 """What a user would write by hand: our lens model (pipeline.camera) fitted with
-scipy.optimize.least_squares and its default finite-difference Jacobian.
+scipy.optimize.least_squares in its best configuration for this problem: the Jacobian's
+sparsity pattern given (`jac_sparsity`: finite differences by groups of columns that share
+no residual, and the sparse lsmr trust-region solver) and `x_scale="jac"` (unknowns of very
+different units scaled by their Jacobian columns). Against its defaults (a dense 2-point
+Jacobian) this halves the time at the same minimum.
 
 Unknowns: the ten camera parameters and the six exterior parameters (omega, phi, kappa) of
 every image; the 3D points are the same known control coordinates the other methods get.
@@ -9,6 +13,7 @@ camera (pipeline.orient.resection), done before the timed call.
 
 import numpy as np
 from scipy.optimize import least_squares
+from scipy.sparse import csr_matrix
 
 from bench.peers.result import REPEATS, Fit, camera_projections, failed, rms_per_coordinate, timed
 from bench.peers.scenario import NOMINAL_C_MM
@@ -52,13 +57,26 @@ def residual_function(scenario):
     return residuals
 
 
-def solve_call(scenario, starts):
-    """A zero-argument least_squares call from nominal c and the start exteriors (n, 6)."""
+def jacobian_sparsity(scenario):
+    """(2N, 10 + 6 n_images) 0/1 pattern: each coordinate depends on the ten camera
+    parameters and the six exterior parameters of its image."""
+    image = np.repeat(np.asarray(scenario.fit_image), 2)
+    cols = np.concatenate([np.broadcast_to(np.arange(10), (len(image), 10)),
+                           10 + 6 * image[:, None] + np.arange(6)], axis=1)
+    rows = np.broadcast_to(np.arange(len(image))[:, None], cols.shape)
+    shape = (len(image), 10 + 6 * len(scenario.image_names))
+    return csr_matrix((np.ones(cols.size), (rows.ravel(), cols.ravel())), shape=shape)
+
+
+def solve_call(scenario, starts, best=True):
+    """A zero-argument least_squares call from nominal c and the start exteriors (n, 6):
+    the best configuration (module docstring), or scipy's defaults with best=False."""
     x0 = np.concatenate([parameter_vector(c=NOMINAL_C_MM), np.ravel(starts)])
     residuals = residual_function(scenario)
-    # Defaults throughout (trf, 2-point differences): x_scale="jac" or method="lm" change
-    # neither the minimum nor the time by more than ~20 % here.
-    return lambda: least_squares(residuals, x0)
+    if not best:
+        return lambda: least_squares(residuals, x0)
+    sparsity = jacobian_sparsity(scenario)
+    return lambda: least_squares(residuals, x0, jac_sparsity=sparsity, x_scale="jac")
 
 
 def fit(scenario, repeats=REPEATS, starts=None):

@@ -1,6 +1,5 @@
 """The calibrator adapters on a small room block (four stations)."""
 
-import numpy as np
 import pytest
 
 from bench.peers import compare, opencv_fisheye, opencv_omnidir, ours, scipy_baseline
@@ -21,31 +20,48 @@ def test_scipy_baseline_recovers_noise_free_truth():
     assert held_out_error(fit, exact).max_px < 1e-3
 
 
+# The claims on this 4-station block (seed 3): ours and scipy recover the lens to ~0.03 px
+# over the grid and ~0.02 px at held-out points; cv2.fisheye to ~0.035 px with held-out
+# points twice as far off (per-view poses); cv2.omnidir keeps a third of the views and is
+# ~0.7 px off. Bounds are ~1.5x the measured values, so a claim that breaks fails here.
+
+
 def test_cv2_fisheye_fits_below_90_degrees(small):
     fit = opencv_fisheye.fit(small, repeats=1)
     assert fit.ok, fit.message
     assert fit.extra["max_incidence_deg"] < 90.0 and 0.07 < fit.rms_px < 0.13
-    assert grid_error(fit.project_rays, small.truth, 85.0).rms_px < 0.5
+    assert grid_error(fit.project_rays, small.truth, 85.0).rms_px < 0.05
     held = held_out_error(fit, small)
-    assert held.n_points > 0 and held.rms_px < 1.0
+    assert held.n_points > 100 and held.n_failed == 0 and 0.035 < held.rms_px < 0.08
 
 
-def test_cv2_omnidir_returns_a_fit_or_a_reason(small):
+def test_cv2_omnidir_rejects_views_and_misses_the_lens(small):
     fit = opencv_omnidir.fit(small, repeats=1)
-    if fit.ok:
-        assert fit.extra["xi"] > 0 and np.isfinite(fit.rms_px)
-        assert grid_error(fit.project_rays, small.truth, 85.0).n_rays > 0
-    else:
-        assert fit.message
+    assert fit.ok, fit.message
+    used, total = map(int, fit.extra["views"].split("/"))
+    assert used < total / 2 and 1.0 < fit.extra["xi"] < 2.5
+    grid = grid_error(fit.project_rays, small.truth, 85.0)
+    assert grid.n_failed == 0 and grid.rms_px > 0.3
 
 
 def test_ours_adapter(small):
-    if ours.adjust_function() is None:
-        pytest.skip("pipeline.adjust.adjust not available yet")
     fit = ours.fit(small, repeats=1)
     assert fit.ok, fit.message
-    assert 0.07 < fit.extra["sigma0_px"] < 0.13
-    assert grid_error(fit.project_rays, small.truth, 85.0).rms_px < 0.2
+    assert 0.08 < fit.extra["sigma0_px"] < 0.12
+    assert grid_error(fit.project_rays, small.truth, 85.0).rms_px < 0.045
+    held = held_out_error(fit, small)
+    assert held.n_failed == 0 and held.rms_px < 0.03
+
+
+def test_scipy_best_configuration_reaches_our_minimum(small):
+    fit = scipy_baseline.fit(small, repeats=1)
+    assert fit.ok, fit.message
+    assert grid_error(fit.project_rays, small.truth, 85.0).rms_px < 0.045
+    assert held_out_error(fit, small).rms_px < 0.03
+    starts, _ = scipy_baseline.start_exteriors(small)
+    default = scipy_baseline.solve_call(small, starts, best=False)()
+    best = scipy_baseline.solve_call(small, starts)()
+    assert abs(best.cost - default.cost) <= 1e-6 * default.cost
 
 
 def test_tables_render_every_method(small):

@@ -65,7 +65,13 @@ def s_transform(m, qpp, h_r, h_p, y_r, y_p, g_p):
     t_r = e @ y_r.T
     t_p = e @ np.swapaxes(y_p, 1, 2)  # (P, 7, 3)
     c = e @ (flat_y.T @ flat_g) @ e.T
-    m_inner = m - h_r @ t_r - t_r.T @ h_r.T + h_r @ c @ h_r.T
+    # In place: m of 1,000 images is 0.3 GB. m - H T - T^T H^T + H C H^T = m - H (T - C H^T /
+    # 2) - (T - C H^T / 2)^T H^T, C symmetric.
+    u = t_r - 0.25 * (c + c.T) @ h_r.T
+    m_inner = m - h_r @ u
+    m_inner -= u.T @ h_r.T
     ht = h_p @ t_p
     q_inner = qpp - ht - np.swapaxes(ht, 1, 2) + (h_p @ c) @ np.swapaxes(h_p, 1, 2)
-    return 0.5 * (m_inner + m_inner.T), q_inner
+    m_inner += m_inner.T
+    m_inner *= 0.5
+    return m_inner, q_inner

@@ -1,11 +1,13 @@
 """adjust(): spatial resection or self-calibrating bundle adjustment with data snooping."""
 
+from dataclasses import replace
+
 import numpy as np
 from threadpoolctl import threadpool_limits
 
 from pipeline.adjust.normal import linearise
 from pipeline.adjust.prepare import min_points, prepare
-from pipeline.adjust.problem import subset_layout, with_parameters
+from pipeline.adjust.problem import point_subset, subset_layout, with_parameters
 from pipeline.adjust.results import AdjustmentResult
 from pipeline.adjust.snooping import removable, select
 from pipeline.adjust.solver import levenberg_marquardt
@@ -24,21 +26,48 @@ def _start(initial):
             "params": {n: initial.camera_params(n) for n in images}}
 
 
+STAGE_ONE_OBSERVATIONS = 20000  # a larger block's first stage runs on a sample of its points
+
+
+def _stage_one_points(layout, rng):
+    """Point indices for the first stage: all of a small block; of a large one every fixed or
+    weighted point and a random sample of the free ones, about STAGE_ONE_OBSERVATIONS
+    observations (each image keeps ~N/n_images x the fraction: plenty for c, x0, y0 and the
+    exteriors, which is all this stage gives the next)."""
+    n_obs = len(layout.obs_image)
+    if n_obs <= 2 * STAGE_ONE_OBSERVATIONS:
+        return None
+    sampled = layout.point_free & ~layout.weighted
+    pick = ~sampled | (rng.random(layout.n_points) < STAGE_ONE_OBSERVATIONS / n_obs)
+    return np.flatnonzero(pick)
+
+
 def _first_stage(layout, state, settings):
     """Start values of the camera: from the nominal camera, first estimate only c, x0, y0 (one
     common set), then everything. Distortion and per-image parameters, freed at once far from
     the solution, make the iteration crawl along their correlations (c 20 % off, 4 images,
     per-image interior took 140 iterations instead of 20). Only start values are needed, so
-    the first stage stops at 1 % of the precision; if it fails it changes nothing."""
+    the first stage stops at 1 % of the precision and, on a large block, uses a sample of the
+    points; if it fails it changes nothing."""
     first = tuple(n for n in STAGE_ONE if n in layout.estimated)
     if not first or (first == layout.estimated and layout.interior == "common"):
         return state, 0
+    sample = _stage_one_points(layout, np.random.default_rng(0))
+    stage, start = layout, state
+    if sample is not None:
+        stage = point_subset(layout, sample)
+        start = replace(state, points=state.points[sample])
     try:
-        solved = levenberg_marquardt(with_parameters(layout, first), state,
-                                     settings.max_iterations, max(settings.tolerance, 1e-2))
+        solved, _, _, info = levenberg_marquardt(with_parameters(stage, first), start,
+                                                 settings.max_iterations,
+                                                 max(settings.tolerance, 1e-2))
     except ConvergenceError:
         return state, 0
-    return solved[0], solved[3].iterations
+    if sample is not None:
+        points = state.points.copy()
+        points[sample] = solved.points
+        solved = replace(solved, points=points)
+    return solved, info.iterations
 
 
 GROSS_FLOOR_PX = 20.0  # never a gross error below this: unmodelled distortion at the start

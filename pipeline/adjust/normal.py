@@ -17,6 +17,7 @@ much of the object, nearly all do), and it is factorised by LAPACK's Cholesky.
 from dataclasses import dataclass
 
 import numpy as np
+
 # Imported with the module, before adjust() limits BLAS threads: scipy brings its own BLAS,
 # which a limit set before it is loaded does not reach.
 from scipy.linalg import cho_factor, cho_solve, lapack
@@ -78,6 +79,16 @@ def scatter_reduced(values, layout):
     return out
 
 
+def per_image_products(left, right, layout):
+    """(n_images, q, r): sum over each image's observations of left_i^T right_i, for left
+    (N, m, q) and right (N, m, r), one matrix product per image (no (N, q, r) temporary)."""
+    out = np.empty((layout.n_images, left.shape[2], right.shape[2]))
+    for a in range(layout.n_images):
+        s, e = layout.starts[a], layout.starts[a + 1]
+        out[a] = left[s:e].reshape(-1, left.shape[2]).T @ right[s:e].reshape(-1, right.shape[2])
+    return out
+
+
 def gather_reduced(x, layout):
     """(N, 6 + k, ...) entries of a reduced vector for each observation's image."""
     return x[layout.cols[layout.obs_image]]
@@ -89,12 +100,11 @@ class Normals:
     def __init__(self, layout, lin):
         self.layout, self.lin = layout, lin
         cols = layout.cols
-        n_r, k = layout.n_reduced, cols.shape[1]
+        n_r = layout.n_reduced
         self.nrr = np.zeros((n_r, n_r))
+        blocks = per_image_products(lin.jr, lin.jr, layout)
         for a in range(layout.n_images):
-            s, e = layout.starts[a], layout.starts[a + 1]
-            j = lin.jr[s:e].reshape(-1, k)
-            self.nrr[np.ix_(cols[a], cols[a])] += j.T @ j
+            self.nrr[np.ix_(cols[a], cols[a])] += blocks[a]
         jr_t, jp_t = np.swapaxes(lin.jr, 1, 2), np.swapaxes(lin.jp, 1, 2)
         self.br = scatter_reduced(matvec(jr_t, lin.lw), layout)
         npp = scatter_points(jp_t @ lin.jp, layout)
@@ -127,7 +137,8 @@ class Normals:
         npp[:, [0, 1, 2], [0, 1, 2]] *= 1.0 + damping
         ninv = np.linalg.inv(npp)
         vt = ninv[layout.obs_point] @ self.wt  # (N_pp^-1 N_pr) per observation (N, 3, k)
-        s = self.nrr + damping * np.diag(np.diag(self.nrr))
+        s = self.nrr.copy()
+        s[np.diag_indices_from(s)] *= 1.0 + damping
         shared = layout.shared_local
         vo, wo = vt[:, :, ~shared], self.wt[:, :, ~shared]
         plan, own = layout.plan, layout.own_cols
@@ -139,14 +150,15 @@ class Normals:
             s[cols[off], rows[off]] -= blocks[off]  # the (b, a) blocks, transposed
         if shared.any():
             ws = scatter_points(self.wt[:, :, shared], layout)  # (P, 3, g) per point
-            own_shared = np.swapaxes(vo, 1, 2) @ ws[layout.obs_point]
-            own_shared = np.add.reduceat(own_shared, layout.starts[:-1], axis=0)
+            own_shared = per_image_products(vo, ws[layout.obs_point], layout)
             sc = layout.shared_cols
             s[own[:, :, None], sc] -= own_shared
             s[sc[:, None], own[:, None, :]] -= np.swapaxes(own_shared, 1, 2)
             vs = (ninv @ ws).reshape(-1, len(sc))
             s[np.ix_(sc, sc)] -= vs.T @ ws.reshape(-1, len(sc))
-        return Reduced(self, 0.5 * (s + s.T), ninv, vt)
+        s += s.T
+        s *= 0.5
+        return Reduced(self, s, ninv, vt)
 
 
 @dataclass
@@ -185,10 +197,11 @@ def equilibrated(s, null_space=None):
     diag = np.diag(s).copy()
     diag[diag <= 0] = 1.0
     d = 1.0 / np.sqrt(diag)
-    scaled = s * d[:, None] * d[None, :]
+    scaled = s * d[:, None]  # in place from here: S of 1,000 images is 0.3 GB
+    scaled *= d[None, :]
     if null_space is not None:
         q, _ = np.linalg.qr(null_space / d[:, None])
-        scaled = scaled + q @ q.T
+        scaled += q @ q.T
     return scaled, d
 
 
@@ -215,7 +228,9 @@ class Factor:
             raise np.linalg.LinAlgError("inverse of the factor failed")
         inv = np.tril(inv)
         inv += np.tril(inv, -1).T
-        return self.d[:, None] * inv * self.d[None, :]
+        inv *= self.d[:, None]
+        inv *= self.d[None, :]
+        return inv
 
     def smallest_pivot(self):
         """min L_ii^2: an upper bound of the smallest eigenvalue, ~0 when S is singular."""

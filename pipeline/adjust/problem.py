@@ -169,6 +169,24 @@ def subset_layout(layout, keep):
                    plan=build_plan(obs_image, obs_point, layout.point_free, layout.n_images))
 
 
+def point_subset(layout, points):
+    """The layout of only the observations of `points` (sorted point indices), renumbered."""
+    new = np.full(layout.n_points, -1)
+    new[points] = np.arange(len(points))
+    keep = new[layout.obs_point] >= 0
+    obs_image, obs_point = layout.obs_image[keep], new[layout.obs_point[keep]]
+    point_free = layout.point_free[points]
+    return replace(layout, point_ids=tuple(layout.point_ids[p] for p in points),
+                   roles=tuple(layout.roles[p] for p in points), obs_image=obs_image,
+                   obs_point=obs_point, obs_source=layout.obs_source[keep],
+                   uv_px=layout.uv_px[keep], sigma_px=layout.sigma_px[keep],
+                   point_free=point_free, point_sigma_m=layout.point_sigma_m[points],
+                   point_reference=layout.point_reference[points],
+                   in_datum=layout.in_datum[points],
+                   starts=np.searchsorted(obs_image, np.arange(layout.n_images + 1)),
+                   plan=build_plan(obs_image, obs_point, point_free, layout.n_images))
+
+
 @dataclass(frozen=True)
 class State:
     """Current estimate: rotations (n, 3, 3), centres (n, 3) m, params (n, 10), points (P, 3) m."""

@@ -61,9 +61,14 @@ def _point_blocks(layout, reduced, m):
     if shared.any():
         sc = layout.shared_cols
         vs = scatter_points(vt[:, :, shared], layout)  # (P, 3, g)
-        m_os = m[own[:, :, None], sc][layout.obs_image]  # (N, ko, g)
-        qrp[:, ~shared] -= m_os @ np.swapaxes(vs[pt], 1, 2)
-        q_shared = scatter_points(np.swapaxes(m_os, 1, 2) @ np.swapaxes(vo, 1, 2), layout)
+        m_os = m[own[:, :, None], sc]  # (n_images, ko, g)
+        per_obs = np.empty((len(vt), len(sc), 3))  # M(shared, own of a_j) V_j^T
+        own_local = np.flatnonzero(~shared)
+        for a in range(layout.n_images):  # per image: no (N, ko, g) gather of M
+            s, e = layout.starts[a], layout.starts[a + 1]
+            qrp[s:e, own_local] -= m_os[a] @ np.swapaxes(vs[pt[s:e]], 1, 2)
+            per_obs[s:e] = m_os[a].T @ np.swapaxes(vo[s:e], 1, 2)
+        q_shared = scatter_points(per_obs, layout)
         q_shared += m[np.ix_(sc, sc)] @ np.swapaxes(vs, 1, 2)
         qrp[:, shared] = -q_shared[pt]
     qpp = reduced.ninv - scatter_points(vt @ qrp, layout)

@@ -249,8 +249,33 @@ def atomic_write(path, write_body, newline=None):
         raise
 
 
-def write_json(path, data):
-    atomic_write(path, lambda h: json.dump(data, h, indent=2, allow_nan=False))
+def write_json(path, data, compact=False):
+    """Write `data` as JSON, atomically; `compact` (no indentation) takes the C encoder, about
+    20 x faster for a results.json of 25,000 points (json.dump with indent is pure Python)."""
+    text = json.dumps(data, allow_nan=False, separators=(",", ":")) if compact else \
+        json.dumps(data, indent=2, allow_nan=False)
+    atomic_write(path, lambda h: h.write(text))
+
+
+POINT_COLUMNS = ("id", "X", "Y", "Z", "sX", "sY", "sZ", "role")
+
+
+def write_points(path, points):
+    """points.csv in the reference.csv form from the results.json "points" mapping
+    {id: {"X": {"value", "std"}, "Y": ..., "Z": ..., "role"}}: coordinates and standard
+    deviations in m, a std of 0 (a fixed point) left empty, so the file reads back as a
+    reference.csv."""
+    def cell(entry):
+        std = entry["std"]
+        return repr(float(entry["value"])), repr(float(std)) if std > 0 else ""
+
+    def body(handle):
+        handle.write(",".join(POINT_COLUMNS) + "\n")
+        writer = csv.writer(handle, lineterminator="\n")
+        for pid, p in points.items():
+            (x, sx), (y, sy), (z, sz) = cell(p["X"]), cell(p["Y"]), cell(p["Z"])
+            writer.writerow((pid, x, y, z, sx, sy, sz, p.get("role", "tie")))
+    atomic_write(path, body, newline="")
 
 
 def read_json(path):

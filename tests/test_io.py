@@ -1,5 +1,6 @@
 """CSV readers: spreadsheet byte order marks, wrong encodings and broken rows."""
 
+import numpy as np
 import pytest
 
 from pipeline import io
@@ -74,3 +75,15 @@ def test_bulk_reader_round_trip_keeps_values_and_extra_columns(tmp_path):
     assert obs.sigma_px[0, 1] == 0.5 and obs.sigma_px[1].tolist() == [0.1, 0.2]
     assert obs.sigma_px[0, 0] != obs.sigma_px[0, 0]  # NaN: not given
     assert obs.extra == {"note": ["x", ""]}
+
+
+def test_points_csv_leaves_the_std_of_a_fixed_point_empty(tmp_path):
+    points = {"A": {"X": {"value": 1.5, "std": 0.0}, "Y": {"value": 2.0, "std": 0.0},
+                    "Z": {"value": -3.25, "std": 0.0}, "role": "control"},
+              "B": {"X": {"value": 0.1, "std": 0.002}, "Y": {"value": 0.2, "std": 0.003},
+                    "Z": {"value": 0.3, "std": 0.004}, "role": "tie"}}
+    io.write_points(tmp_path / "points.csv", points)
+    ref = io.read_reference(tmp_path / "points.csv")
+    assert ref.ids == ("A", "B") and ref.roles == ("control", "tie")
+    assert ref.xyz_m.tolist() == [[1.5, 2.0, -3.25], [0.1, 0.2, 0.3]]
+    assert np.isnan(ref.sigma_m[0]).all() and ref.sigma_m[1].tolist() == [0.002, 0.003, 0.004]

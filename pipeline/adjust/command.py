@@ -1,7 +1,9 @@
-"""`fisheye adjust CONFIG [--out DIR]`: input.observations + input.reference -> results.json.
+"""`fisheye adjust CONFIG [--out DIR]`: input.observations + input.reference -> results.json
+and points.csv.
 
-results.json (SPEC section 4) is written atomically beside config.effective.yaml, and only
-for a converged adjustment: a stale one from an earlier run is removed first.
+results.json (SPEC section 4, compact JSON) and points.csv (the adjusted points in the
+reference.csv form, SPEC section 3) are written atomically beside config.effective.yaml, and
+only for a converged adjustment: stale ones from an earlier run are removed first.
 """
 
 import logging
@@ -27,9 +29,12 @@ def main(args):
     observations = io.read_observations(_input(cfg, "observations"))
     reference = io.read_reference(_input(cfg, "reference"))
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "results.json").unlink(missing_ok=True)
+    for name in ("results.json", "points.csv"):
+        (out_dir / name).unlink(missing_ok=True)
     result = adjust(observations, reference, cfg.camera, cfg.adjustment)
-    io.write_json(out_dir / "results.json", result.to_json())
+    results = result.to_json()
+    io.write_json(out_dir / "results.json", results, compact=True)
+    io.write_points(out_dir / "points.csv", results["points"])
     config.dump(cfg, out_dir / "config.effective.yaml")
     print(f"adjust: {cfg.adjustment.mode} {cfg.camera.model}, sigma0 {result.sigma0_px:.4f} px, "
           f"{len(result.outliers)} outliers removed, {len(result.warnings)} warnings -> "

@@ -200,6 +200,15 @@ class AdjustmentResult:
                 "points": {pid: dict(zip(("dX", "dY", "dZ"), map(float, d)))
                            for pid, d in zip(ids, diff_mm)}}
 
+    def _points_json(self, point_std):
+        # Plain Python floats in bulk (tolist): 25,000 points without a numpy scalar each.
+        values = self.state.points.tolist()
+        stds = np.where(np.isfinite(point_std), point_std, 0.0).tolist()
+        return {pid: {"X": {"value": v[0], "std": s[0]}, "Y": {"value": v[1], "std": s[1]},
+                      "Z": {"value": v[2], "std": s[2]}, "role": role}
+                for pid, v, s, role in zip(self.layout.point_ids, values, stds,
+                                           self.layout.roles)}
+
     def _max_incidence_deg(self):
         """The widest ray of any used observation: the calibrated field (for exports)."""
         layout, state = self.layout, self.state
@@ -227,10 +236,7 @@ class AdjustmentResult:
             "redundancy": int(self.cov.redundancy),
             "interior": self._interior(),
             "images": self._images_json(),
-            "points": {
-                pid: {**{ax: _entry(self.state.points[p, i], point_std[p, i])
-                         for i, ax in enumerate("XYZ")}, "role": layout.roles[p]}
-                for p, pid in enumerate(layout.point_ids)},
+            "points": self._points_json(point_std),
             "object_precision_rms_mm": dict(zip("XYZ", map(float, prec))),
             "correlations": correlations(self.cov.m, labels[offset:], offset)
             if layout.n_cam else [],

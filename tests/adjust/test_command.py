@@ -60,3 +60,20 @@ def test_not_converged_exits_1_without_results(tmp_path, capsys):
     assert main(["adjust", str(config)]) == 1
     assert "max_iterations" in capsys.readouterr().err
     assert not (tmp_path / "out" / "results.json").exists()
+
+
+def test_points_csv_is_the_results_points_as_a_reference_csv(tmp_path):
+    block = room_block(np.random.default_rng(0), noise_px=0.1)
+    config = write_inputs(tmp_path, block)
+    assert main(["adjust", str(config)]) == 0
+    out = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert "\n" not in (tmp_path / "out" / "results.json").read_text().strip()  # compact
+    points = io.read_reference(tmp_path / "out" / "points.csv")
+    assert points.ids == tuple(out["points"])
+    for axis, k in zip("XYZ", range(3)):
+        np.testing.assert_array_equal(points.xyz_m[:, k],
+                                      [p[axis]["value"] for p in out["points"].values()])
+        np.testing.assert_array_equal(points.sigma_m[:, k],
+                                      [p[axis]["std"] for p in out["points"].values()])
+    assert points.roles == tuple(p["role"] for p in out["points"].values())
+    assert (points.sigma_m > 0).all()  # a free network: every point estimated

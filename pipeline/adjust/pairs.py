@@ -68,10 +68,25 @@ def _batches(plan):
     return zip(cuts[:-1], cuts[1:])
 
 
+LOOP_SEGMENT = 32  # mean ray pairs per image pair from which one BLAS product per pair wins
+
+
 def pair_sums(plan, left, right):
     """(n_pairs, q, r): for each image pair the sum over its ray pairs of left_i^T right_j,
-    left (N, 3, q) and right (N, 3, r) per observation."""
+    left (N, 3, q) and right (N, 3, r) per observation.
+
+    Few images sharing many points each: one matrix product per image pair (BLAS, the loop
+    is short). Many images: batched small products and a segment sum (numpy's batched
+    matmul of 6 x 3 matrices is slower per product, but a Python loop over 500,000 pairs is
+    slower still)."""
     out = np.empty((plan.n_pairs, left.shape[2], right.shape[2]))
+    if plan.n_pairs and plan.segments[-1] >= LOOP_SEGMENT * plan.n_pairs:
+        seg = plan.segments
+        li = left[plan.ray_i].reshape(-1, left.shape[2])
+        rj = right[plan.ray_j].reshape(-1, right.shape[2])
+        for n in range(plan.n_pairs):  # rows 3 t .. 3 t' of the gathered ray pairs
+            out[n] = li[3 * seg[n]:3 * seg[n + 1]].T @ rj[3 * seg[n]:3 * seg[n + 1]]
+        return out
     for p0, p1 in _batches(plan):
         t0, t1 = plan.segments[p0], plan.segments[p1]
         prod = np.swapaxes(left[plan.ray_i[t0:t1]], 1, 2) @ right[plan.ray_j[t0:t1]]

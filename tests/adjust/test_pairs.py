@@ -1,0 +1,47 @@
+"""Ray pairs of the reduced system against brute-force sums over points and image pairs."""
+
+import numpy as np
+import pytest
+
+from pipeline.adjust import pairs
+
+
+def random_block(rng, n_images=7, n_points=60):
+    seen = rng.random((n_images, n_points)) < 0.5
+    seen[:2] = True  # every point in at least two images
+    img, pt = np.nonzero(seen)  # sorted by image, then point
+    free = rng.random(n_points) < 0.9
+    return img, pt, free
+
+
+@pytest.mark.parametrize("loop", [True, False])
+def test_pair_sums_and_products_match_brute_force(monkeypatch, loop):
+    rng = np.random.default_rng(1)
+    img, pt, free = random_block(rng)
+    monkeypatch.setattr(pairs, "LOOP_SEGMENT", 1 if loop else 10**9)
+    monkeypatch.setattr(pairs, "CHUNK", 50)  # several batches, cut at image pairs
+    plan = pairs.build_plan(img, pt, free, 7)
+    left, right = rng.normal(size=(len(img), 3, 4)), rng.normal(size=(len(img), 3, 5))
+    expected = {}
+    for i in range(len(img)):
+        for j in range(len(img)):
+            if pt[i] == pt[j] and free[pt[i]] and img[i] <= img[j] and (img[i] < img[j] or i == j):
+                key = (img[i], img[j])
+                expected[key] = expected.get(key, 0) + left[i].T @ right[j]
+    assert sorted(expected) == list(zip(plan.pair_a, plan.pair_b))
+    got = pairs.pair_sums(plan, left, right)
+    for n, key in enumerate(zip(plan.pair_a, plan.pair_b)):
+        np.testing.assert_allclose(got[n], expected[key])
+    # products with a symmetric matrix given by its (a <= b) blocks
+    sym = rng.normal(size=(28, 28))
+    sym = sym + sym.T
+    blocks = np.array([sym[4 * a:4 * a + 4, 4 * b:4 * b + 4]
+                       for a, b in zip(plan.pair_a, plan.pair_b)])
+    x = rng.normal(size=(len(img), 3, 4))
+    want = np.zeros((len(img), 4, 3))
+    for i in range(len(img)):
+        for j in range(len(img)):
+            if pt[i] == pt[j] and free[pt[i]]:
+                a, b = img[i], img[j]
+                want[i] += sym[4 * a:4 * a + 4, 4 * b:4 * b + 4] @ x[j].T
+    np.testing.assert_allclose(pairs.pair_products(plan, blocks, x), want, atol=1e-12)

@@ -22,7 +22,7 @@ import numpy as np
 # which a limit set before it is loaded does not reach.
 from scipy.linalg import cho_factor, cho_solve, lapack
 
-from pipeline.adjust.pairs import pair_sums
+from pipeline.adjust.pairs import index_sum, pair_sums
 from pipeline.errors import ConvergenceError
 from pipeline.orient import geometry
 
@@ -66,9 +66,7 @@ def matvec(a, b):
 
 
 def scatter_points(values, layout):
-    out = np.zeros((layout.n_points,) + values.shape[1:])
-    np.add.at(out, layout.obs_point, values)
-    return out
+    return index_sum(layout.obs_point, values, layout.n_points)
 
 
 def scatter_reduced(values, layout):
@@ -95,7 +93,11 @@ def gather_reduced(x, layout):
 
 
 class Normals:
-    """Normal equations at one linearisation; `reduce(damping)` gives the Schur system."""
+    """Normal equations at one linearisation; `reduce(damping)` gives the Schur system.
+
+    N_pr is kept per observation for the image's own columns, wo (N, 3, ko), and summed per
+    point for the shared ones, ws (P, 3, g): a (N, 3, 6 + k) array would be 0.46 GB for
+    1.2 million observations, most of it the shared camera columns."""
 
     def __init__(self, layout, lin):
         self.layout, self.lin = layout, lin
@@ -113,7 +115,9 @@ class Normals:
         self.npp = npp
         self.bp = scatter_points(matvec(jp_t, lin.lw), layout)
         self.bp += lin.prior_w * lin.prior_lw
-        self.wt = jp_t @ lin.jr  # N_pr per observation (N, 3, k)
+        shared = layout.shared_local
+        self.wo = jp_t @ lin.jr[:, :, ~shared]
+        self.ws = scatter_points(jp_t @ lin.jr[:, :, shared], layout)
 
     def check_points_determined(self):
         """ConvergenceError for points whose rays are (nearly) parallel: a singular block."""
@@ -136,29 +140,26 @@ class Normals:
         npp = self.npp.copy()
         npp[:, [0, 1, 2], [0, 1, 2]] *= 1.0 + damping
         ninv = np.linalg.inv(npp)
-        vt = ninv[layout.obs_point] @ self.wt  # (N_pp^-1 N_pr) per observation (N, 3, k)
+        vo = ninv[layout.obs_point] @ self.wo  # N_pp^-1 N_pr, own columns (N, 3, ko)
+        vs = ninv @ self.ws                    # shared columns, per point (P, 3, g)
         s = self.nrr.copy()
         s[np.diag_indices_from(s)] *= 1.0 + damping
-        shared = layout.shared_local
-        vo, wo = vt[:, :, ~shared], self.wt[:, :, ~shared]
         plan, own = layout.plan, layout.own_cols
         if plan.n_pairs:
-            blocks = pair_sums(plan, vo, wo)
+            blocks = pair_sums(plan, vo, self.wo)
             rows, cols = own[plan.pair_a][:, :, None], own[plan.pair_b][:, None, :]
             s[rows, cols] -= blocks
             off = plan.pair_a != plan.pair_b
             s[cols[off], rows[off]] -= blocks[off]  # the (b, a) blocks, transposed
-        if shared.any():
-            ws = scatter_points(self.wt[:, :, shared], layout)  # (P, 3, g) per point
-            own_shared = per_image_products(vo, ws[layout.obs_point], layout)
-            sc = layout.shared_cols
+        sc = layout.shared_cols
+        if len(sc):
+            own_shared = per_image_products(vo, self.ws[layout.obs_point], layout)
             s[own[:, :, None], sc] -= own_shared
             s[sc[:, None], own[:, None, :]] -= np.swapaxes(own_shared, 1, 2)
-            vs = (ninv @ ws).reshape(-1, len(sc))
-            s[np.ix_(sc, sc)] -= vs.T @ ws.reshape(-1, len(sc))
+            s[np.ix_(sc, sc)] -= vs.reshape(-1, len(sc)).T @ self.ws.reshape(-1, len(sc))
         s += s.T
         s *= 0.5
-        return Reduced(self, s, ninv, vt)
+        return Reduced(self, s, ninv, vo, vs)
 
 
 @dataclass
@@ -166,19 +167,32 @@ class Reduced:
     normals: Normals
     s: np.ndarray      # (n_r, n_r) Schur complement
     ninv: np.ndarray   # (P, 3, 3) inverse (damped) point blocks
-    vt: np.ndarray     # (N, 3, 6 + k) N_pp^-1 N_pr per observation
+    vo: np.ndarray     # (N, 3, ko) N_pp^-1 N_pr per observation, the image's own columns
+    vs: np.ndarray     # (P, 3, g) N_pp^-1 N_pr per point, the shared columns
 
     def reduce_rhs(self, b_r, b_p):
         """b_r - N_rp N_pp^-1 b_p for (n_r, ...) and (P, 3, ...) right-hand sides."""
         layout = self.normals.layout
-        vb = matvec(np.swapaxes(self.vt, 1, 2), b_p[layout.obs_point])
-        return b_r - scatter_reduced(vb, layout)
+        out = b_r.copy()
+        vb = matvec(np.swapaxes(self.vo, 1, 2), b_p[layout.obs_point])  # (N, ko, ...)
+        own = np.add.reduceat(vb, layout.starts[:-1], axis=0)  # per image
+        out[layout.own_cols] -= own  # distinct columns per image
+        sc = layout.shared_cols
+        if len(sc):
+            flat = b_p.reshape((-1,) + b_p.shape[2:])
+            out[sc] -= self.vs.reshape(-1, len(sc)).T @ flat
+        return out
 
     def back_substitute(self, x_r, b_p):
         """N_pp^-1 (b_p - N_pr x_r)."""
         layout = self.normals.layout
-        wx = matvec(self.normals.wt, gather_reduced(x_r, layout))
-        return matvec(self.ninv, b_p - scatter_points(wx, layout))
+        normals = self.normals
+        x_own = x_r[layout.own_cols][layout.obs_image]  # (N, ko, ...)
+        wx = scatter_points(matvec(normals.wo, x_own), layout)
+        sc = layout.shared_cols
+        if len(sc):
+            wx += matvec(normals.ws, np.broadcast_to(x_r[sc], (layout.n_points,) + x_r[sc].shape))
+        return matvec(self.ninv, b_p - wx)
 
     def factor(self, null_space=None):
         """Factorise S, equilibrated; with `null_space` (n_r, d) the datum defect is filled

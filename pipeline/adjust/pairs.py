@@ -14,6 +14,7 @@ common camera): only the own ones need pair blocks; the shared ones are summed p
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import csr_matrix
 
 CHUNK = 1 << 19  # ray pairs per product batch: bounds the temporary memory (~100 MB)
 
@@ -29,6 +30,15 @@ class PairPlan:
     @property
     def n_pairs(self):
         return len(self.pair_a)
+
+
+def index_sum(index, values, n):
+    """(n, ...) sums of values (M, ...) by index (M,): like np.add.at, as one sparse matrix
+    product (np.add.at on (M, 3, 16) blocks is ~10 x slower)."""
+    flat = values.reshape(len(values), int(np.prod(values.shape[1:])))
+    ones = np.ones(len(index))
+    summed = csr_matrix((ones, (index, np.arange(len(index)))), shape=(n, len(index))) @ flat
+    return np.asarray(summed).reshape((n,) + values.shape[1:])
 
 
 def point_groups(obs_point, point_free):
@@ -103,7 +113,8 @@ def pair_products(plan, blocks, x):
         t0, t1 = plan.segments[p0], plan.segments[p1]
         i, j = plan.ray_i[t0:t1], plan.ray_j[t0:t1]
         b = blocks[np.repeat(np.arange(p0, p1), np.diff(plan.segments[p0:p1 + 1]))]
-        np.add.at(out, i, b @ np.swapaxes(x[j], 1, 2))
+        out += index_sum(i, b @ np.swapaxes(x[j], 1, 2), len(x))
         off = i != j
-        np.add.at(out, j[off], np.swapaxes(b[off], 1, 2) @ np.swapaxes(x[i[off]], 1, 2))
+        out += index_sum(j[off], np.swapaxes(b[off], 1, 2) @ np.swapaxes(x[i[off]], 1, 2),
+                         len(x))
     return out

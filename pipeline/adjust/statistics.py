@@ -47,31 +47,33 @@ def _point_blocks(layout, reduced, m):
     """Q_pp diagonal blocks (P, 3, 3) and Q_rp blocks per observation (N, 6 + k, 3).
 
     Q_rp(i) = -sum_j M(a_i, a_j) V_j^T over the rays j of observation i's point, with
-    V = N_pp^-1 N_pr (reduced.vt); then Q_pp = N_pp^-1 - sum_i V_i Q_rp(i). The image-own
-    columns need the M blocks of image pairs (pairs.py); the shared ones are summed per point.
+    V = N_pp^-1 N_pr; then Q_pp = N_pp^-1 - sum_i V_i Q_rp(i). The image-own columns need
+    the M blocks of image pairs (pairs.py); the shared ones are summed per point.
     """
-    vt, pt = reduced.vt, layout.obs_point
+    vo, vs, pt = reduced.vo, reduced.vs, layout.obs_point
     shared, own = layout.shared_local, layout.own_cols
     plan = layout.plan
-    qrp = np.zeros((len(vt), vt.shape[2], 3))
-    vo = vt[:, :, ~shared]
+    qrp = np.zeros((len(vo), len(shared), 3))
+    own_local = np.flatnonzero(~shared)
+    qrp_own = np.zeros((len(vo), len(own_local), 3))
     if plan.n_pairs:
         m_pairs = m[own[plan.pair_a][:, :, None], own[plan.pair_b][:, None, :]]
-        qrp[:, ~shared] = -pair_products(plan, m_pairs, vo)
-    if shared.any():
-        sc = layout.shared_cols
-        vs = scatter_points(vt[:, :, shared], layout)  # (P, 3, g)
+        qrp_own -= pair_products(plan, m_pairs, vo)
+    qpp = reduced.ninv.copy()
+    sc = layout.shared_cols
+    if len(sc):
         m_os = m[own[:, :, None], sc]  # (n_images, ko, g)
-        per_obs = np.empty((len(vt), len(sc), 3))  # M(shared, own of a_j) V_j^T
-        own_local = np.flatnonzero(~shared)
+        per_obs = np.empty((len(vo), len(sc), 3))  # M(shared, own of a_j) V_j^T
         for a in range(layout.n_images):  # per image: no (N, ko, g) gather of M
             s, e = layout.starts[a], layout.starts[a + 1]
-            qrp[s:e, own_local] -= m_os[a] @ np.swapaxes(vs[pt[s:e]], 1, 2)
+            qrp_own[s:e] -= m_os[a] @ np.swapaxes(vs[pt[s:e]], 1, 2)
             per_obs[s:e] = m_os[a].T @ np.swapaxes(vo[s:e], 1, 2)
         q_shared = scatter_points(per_obs, layout)
-        q_shared += m[np.ix_(sc, sc)] @ np.swapaxes(vs, 1, 2)
+        q_shared += m[np.ix_(sc, sc)] @ np.swapaxes(vs, 1, 2)  # (P, g, 3)
         qrp[:, shared] = -q_shared[pt]
-    qpp = reduced.ninv - scatter_points(vt @ qrp, layout)
+        qpp += vs @ q_shared
+    qrp[:, own_local] = qrp_own
+    qpp -= scatter_points(vo @ qrp_own, layout)
     qpp[~layout.point_free] = 0.0
     return qpp, qrp
 

@@ -144,21 +144,19 @@ def measure(n_images, n_points, rays=None, seed=0):
     block_mb = _status_mb("VmHWM")
     _reset_peak()
     before = _status_mb("VmRSS")
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     result = adjust(obs, ref, camera, settings)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     after = _status_mb("VmHWM")
+    n = result.layout.n_images
     return {"images": n_images, "points": len(ref.ids), "rays": rays, "observations": len(obs),
             "unknowns": 6 * n_images + 10 + 3 * len(ref.ids), "wall_s": wall,
             "iterations": int(result.iterations), "sigma0_px": float(result.sigma0_px),
             "converged": bool(result.converged), "peak_rss_mb": max(after, block_mb),
             "adjust_peak_mb": after, "adjust_rss_mb": after - before,
-            "cpu_s": time.process_time()}
+            "cpu_s": cpu, "pair_fill": result.layout.plan.n_pairs / (n * (n + 1) / 2)}
 
 
 if __name__ == "__main__":
-    from bench.peers.single_thread import limit_opencv_threads
-
-    limit_opencv_threads()
     args = [int(a) for a in sys.argv[1:]]
     print(json.dumps(measure(*args)))

@@ -16,9 +16,10 @@ THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def run_module(module, *args, timeout_s=1800):
-    """stdout of `python -m module args` with one thread; raises with its stderr on failure."""
-    env = dict(os.environ, **{name: "1" for name in THREAD_VARIABLES})
+def run_module(module, *args, timeout_s=1800, threads=1):
+    """stdout of `python -m module args` in a fresh process with `threads` threads (one by
+    default); raises with its stderr on failure."""
+    env = dict(os.environ, **{name: str(threads) for name in THREAD_VARIABLES})
     env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
     done = subprocess.run([sys.executable, "-m", module, *args], cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=timeout_s)

@@ -14,6 +14,7 @@ S is dense: every image pair that shares a point fills a block (in a block where
 much of the object, nearly all do), and it is factorised by LAPACK's Cholesky.
 """
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,6 +22,7 @@ import numpy as np
 # Imported with the module, before adjust() limits BLAS threads: scipy brings its own BLAS,
 # which a limit set before it is loaded does not reach.
 from scipy.linalg import cho_factor, cho_solve, lapack
+from threadpoolctl import threadpool_limits
 
 from pipeline.adjust.pairs import index_sum, pair_sums
 from pipeline.errors import ConvergenceError
@@ -219,13 +221,24 @@ def equilibrated(s, null_space=None):
     return scaled, d
 
 
+LARGE_SYSTEM = 2000  # from this size of S, its factorisation and inverse use 2 BLAS threads
+
+
+def blas_threads(n):
+    """BLAS threads for dense n x n work: 1 for the small systems of most blocks (threads on
+    busy cores spin longer than the work takes), up to 2 past LARGE_SYSTEM, where the
+    n^3 / 3 flops of the Cholesky factor dominate an iteration (1,000 images: n = 6,010)."""
+    return min(2, os.cpu_count() or 1) if n >= LARGE_SYSTEM else 1
+
+
 class Factor:
     """Cholesky factor (LAPACK) of the equilibrated S (see `equilibrated`)."""
 
     def __init__(self, s, null_space=None):
         scaled, self.d = equilibrated(s, null_space)
         # LinAlgError unless positive definite
-        self.lower = cho_factor(scaled, lower=True, overwrite_a=True, check_finite=False)
+        with threadpool_limits(limits=blas_threads(len(s)), user_api="blas"):
+            self.lower = cho_factor(scaled, lower=True, overwrite_a=True, check_finite=False)
         pivots = np.diag(self.lower[0]) ** 2
         if not np.isfinite(pivots).all():
             raise np.linalg.LinAlgError("factor is not finite")
@@ -237,7 +250,8 @@ class Factor:
 
     def inverse(self):
         """S^-1 from the factor (LAPACK potri: n^3 / 3 after the factorisation)."""
-        inv, info = lapack.dpotri(self.lower[0], lower=1)
+        with threadpool_limits(limits=blas_threads(len(self.d)), user_api="blas"):
+            inv, info = lapack.dpotri(self.lower[0], lower=1)
         if info != 0:
             raise np.linalg.LinAlgError("inverse of the factor failed")
         inv = np.tril(inv)

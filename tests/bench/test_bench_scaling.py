@@ -22,7 +22,8 @@ def test_hall_block_sizes_and_ray_cap():
 def test_measure_small_case_converges():
     m = measure(5, 150)
     assert m["converged"] and m["iterations"] >= 1
-    assert 0.07 < m["sigma0_px"] < 0.13 and m["peak_rss_mb"] > 0
+    assert 0.07 < m["sigma0_px"] < 0.13 and m["peak_rss_mb"] > 0 and m["cpu_s"] > 0
+    assert 0 < m["pair_fill"] <= 1 and m["adjust_peak_mb"] >= m["adjust_rss_mb"] > 0
 
 
 def test_loglog_slope_recovers_a_power_law():
@@ -40,3 +41,16 @@ def test_opencv_error_is_short_and_names_the_function():
     text = ("OpenCV(5.1.0) /io/x.cpp:1: error: (-2:Unspecified error) in function "
             "'bool cv::internal::InitExtrinsics(const cv::Mat&, const cv::Mat&)'\n")
     assert opencv_error(text) == "InitExtrinsics: Unspecified error"
+
+
+def test_peak_memory_is_the_fresh_process_own():
+    """A child of a parent holding 300 MB reports its own peak, not the parent's (getrusage
+    maxrss after fork + exec carried the parent's)."""
+    import json
+
+    from bench.peers.single_thread import run_module
+
+    ballast = np.ones(300 * 2**20 // 8)  # 300 MB resident in this process
+    out = json.loads(run_module("bench.peers.scaling", "5", "150").strip().splitlines()[-1])
+    assert ballast.sum() > 0
+    assert 0 < out["peak_rss_mb"] < 250 and out["adjust_rss_mb"] < 100

@@ -1,11 +1,18 @@
-"""Adjustment engine timings: the two scale targets of issue 4.
+"""Adjustment engine timings: the scale targets of issues 4 and 15.
 
 - small: a 10-image, 141-point room block with all 10 camera parameters, `fisheye adjust`
-  as a whole process (Python start-up, csv reading, adjustment, data snooping, results.json);
-- large: 60 images, 25,000 points, 90,000 observations (a real photogrammetric block),
-  in-process, without and with data snooping.
+  as a whole process (Python start-up, csv reading, adjustment, data snooping, results.json
+  and points.csv);
+- large: 60 images, 25,000 points, 90,000 observations (a real photogrammetric block), the
+  same whole process (target: 3 s on one core), and in-process without and with data
+  snooping.
+
+Whole-process rows give the wall time and the CPU time of the child process (the machine is
+shared: wall time includes waiting for a core).
 """
 
+import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -26,36 +33,51 @@ output: {dir: out}
 """
 
 
-def _small(rows):
-    block = room_block(np.random.default_rng(0), n_points=141, noise_px=0.1)
+def _child_cpu_s():
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _whole_process(rows, label, block, target, repeats):
+    """`fisheye adjust` on the block's csv files in a child process, one BLAS thread."""
+    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         io.write_observations(tmp / "observations.csv", block.observations)
         io.write_reference(tmp / "reference.csv", block.reference)
         (tmp / "config.yaml").write_text(CONFIG, encoding="utf-8")
-        times = []
-        for _ in range(5):
-            start = time.perf_counter()
+        walls, cpus = [], []
+        for _ in range(repeats):
+            start, cpu = time.perf_counter(), _child_cpu_s()
             subprocess.run([sys.executable, "-m", "pipeline", "adjust", str(tmp / "config.yaml")],
-                           check=True, capture_output=True)
-            times.append(time.perf_counter() - start)
+                           check=True, capture_output=True, env=env)
+            walls.append(time.perf_counter() - start)
+            cpus.append(_child_cpu_s() - cpu)
         out = io.read_json(tmp / "out" / "results.json")
-    rows.append(("10 images, 141 points, whole process", len(out["images"]), len(out["points"]),
-                 out["n_image_points"], out["n_unknowns"], out["iterations"],
-                 out["sigma0_px"], statistics.median(times), "< 1"))
+    rows.append((label, len(out["images"]), len(out["points"]), out["n_image_points"],
+                 out["n_unknowns"], out["iterations"], out["sigma0_px"],
+                 statistics.median(walls), statistics.median(cpus), target))
+
+
+def _small(rows):
+    block = room_block(np.random.default_rng(0), n_points=141, noise_px=0.1)
+    _whole_process(rows, "10 images, 141 points, whole process", block, "< 1", 5)
 
 
 def _large(rows):
     block = hall_block(np.random.default_rng(0))
+    _whole_process(rows, "60 images, 25,000 points, whole process (data snooping)", block,
+                   "<= 3", 3)
     for snooping in (False, True):
         settings = AdjustmentConfig(outlier_rejection=snooping)
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         result = adjust(block.observations, block.reference, block.camera, settings)
-        seconds = time.perf_counter() - start
+        seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
         out = result.to_json()
-        label = "60 images, 25,000 points" + (", data snooping" if snooping else "")
+        label = "60 images, 25,000 points, adjust()" + (", data snooping" if snooping else "")
         rows.append((label, len(out["images"]), len(out["points"]), out["n_image_points"],
-                     out["n_unknowns"], out["iterations"], out["sigma0_px"], seconds, "< 30"))
+                     out["n_unknowns"], out["iterations"], out["sigma0_px"], seconds, cpu,
+                     "< 30"))
 
 
 def main():
@@ -64,14 +86,15 @@ def main():
     _large(rows)
     lines = ["## Adjustment engine", "",
              "| block | images | points | image points | unknowns | iterations | sigma0 [px] "
-             "| seconds | target [s] |", "|---|---|---|---|---|---|---|---|---|"]
-    for label, n_img, n_pts, n_obs, n_unk, its, s0, sec, target in rows:
-        lines.append(f"| {label} | {n_img} | {n_pts} | {n_obs} | {n_unk} | {its} | {s0:.4f} "
-                     f"| {sec:.2f} | {target} |")
+             "| wall s | CPU s | target [s] |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for label, n_img, n_pts, n_obs, n_unk, its, s0, sec, cpu, target in rows:
+        lines.append(f"| {label} | {n_img} | {n_pts} | {n_obs} | {n_unk} | {its} | {s0:.10f} "
+                     f"| {sec:.2f} | {cpu:.2f} | {target} |")
     lines.append("")
     lines.append("Equisolid camera, all 10 parameters, free network, noise 0.1 px; the large "
                  "block's observations are thinned at random to 90,000 (at least 2 rays a "
-                 "point). Machine: 2 cores, shared.")
+                 "point). Machine: 2 cores, shared; load average at the end "
+                 f"{os.getloadavg()[0]:.1f}.")
     return "\n".join(lines)
 
 

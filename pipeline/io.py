@@ -1,4 +1,4 @@
-"""Text files of SPEC section 4: reference.csv, observations.csv, and atomic writes.
+"""Text files of docs/conventions.md, Files: reference.csv, observations.csv, and atomic writes.
 
 Readers take the whole file through the csv module at once and convert each numeric column
 with one numpy call; a bad value is an InputError naming the file, line and column.
@@ -17,6 +17,12 @@ import numpy as np
 from pipeline.errors import InputError
 
 ROLES = ("control", "check", "tie")
+# Image files by suffix: rasters OpenCV reads, and camera RAW (read through rawpy).
+RASTER_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+RAW_SUFFIXES = frozenset({".nef", ".nrw", ".cr2", ".cr3", ".crw", ".arw", ".srf", ".sr2", ".dng",
+                          ".orf", ".rw2", ".raf", ".pef", ".srw", ".raw", ".rwl", ".3fr", ".iiq",
+                          ".erf", ".kdc", ".dcr", ".mrw", ".x3f"})
+IMAGE_SUFFIXES = frozenset(RASTER_SUFFIXES) | RAW_SUFFIXES
 
 
 @dataclass(frozen=True)
@@ -201,7 +207,8 @@ def read_observations(path):
     return Observations(tuple(images), tuple(ids), uv, sig, extra)
 
 
-def _fmt(value):
+def format_value(value):
+    """A csv cell: floats as repr (they read back exactly), NaN empty."""
     if isinstance(value, (float, np.floating)):
         return "" if math.isnan(value) else repr(float(value))
     return str(value)
@@ -213,7 +220,7 @@ def write_csv(path, header, rows):
         writer = csv.writer(handle, lineterminator="\n")
         writer.writerow(header)
         for row in rows:
-            writer.writerow([_fmt(v) for v in row])
+            writer.writerow([format_value(v) for v in row])
     atomic_write(path, body, newline="")
 
 
@@ -260,21 +267,16 @@ def write_json(path, data, compact=False):
 POINT_COLUMNS = ("id", "X", "Y", "Z", "sX", "sY", "sZ", "role")
 
 
-def write_points(path, points):
-    """points.csv in the reference.csv form from the results.json "points" mapping
-    {id: {"X": {"value", "std"}, "Y": ..., "Z": ..., "role"}}: coordinates and standard
-    deviations in m, a std of 0 (a fixed point) left empty, so the file reads back as a
-    reference.csv."""
-    def cell(entry):
-        std = entry["std"]
-        return repr(float(entry["value"])), repr(float(std)) if std > 0 else ""
+def write_points(path, ids, xyz_m, std_m, roles):
+    """points.csv in the reference.csv form: coordinates and standard deviations in m, a std
+    of 0 (a fixed point) left empty, so that the file reads back as a reference.csv."""
+    xyz = np.asarray(xyz_m, float).tolist()
+    std = [[repr(v) if v > 0 else "" for v in row] for row in np.asarray(std_m, float).tolist()]
 
     def body(handle):
         handle.write(",".join(POINT_COLUMNS) + "\n")
-        writer = csv.writer(handle, lineterminator="\n")
-        for pid, p in points.items():
-            (x, sx), (y, sy), (z, sz) = cell(p["X"]), cell(p["Y"]), cell(p["Z"])
-            writer.writerow((pid, x, y, z, sx, sy, sz, p.get("role", "tie")))
+        csv.writer(handle, lineterminator="\n").writerows(
+            (pid, *map(repr, p), *s, role) for pid, p, s, role in zip(ids, xyz, std, roles))
     atomic_write(path, body, newline="")
 
 

@@ -78,11 +78,8 @@ def test_bulk_reader_round_trip_keeps_values_and_extra_columns(tmp_path):
 
 
 def test_points_csv_leaves_the_std_of_a_fixed_point_empty(tmp_path):
-    points = {"A": {"X": {"value": 1.5, "std": 0.0}, "Y": {"value": 2.0, "std": 0.0},
-                    "Z": {"value": -3.25, "std": 0.0}, "role": "control"},
-              "B": {"X": {"value": 0.1, "std": 0.002}, "Y": {"value": 0.2, "std": 0.003},
-                    "Z": {"value": 0.3, "std": 0.004}, "role": "tie"}}
-    io.write_points(tmp_path / "points.csv", points)
+    io.write_points(tmp_path / "points.csv", ("A", "B"), [[1.5, 2.0, -3.25], [0.1, 0.2, 0.3]],
+                    [[0.0, 0.0, 0.0], [0.002, 0.003, 0.004]], ("control", "tie"))
     ref = io.read_reference(tmp_path / "points.csv")
     assert ref.ids == ("A", "B") and ref.roles == ("control", "tie")
     assert ref.xyz_m.tolist() == [[1.5, 2.0, -3.25], [0.1, 0.2, 0.3]]

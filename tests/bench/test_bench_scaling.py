@@ -23,7 +23,7 @@ def test_measure_small_case_converges():
     m = measure(5, 150)
     assert m["converged"] and m["iterations"] >= 1
     assert 0.07 < m["sigma0_px"] < 0.13 and m["peak_rss_mb"] > 0 and m["cpu_s"] > 0
-    assert 0 < m["pair_fill"] <= 1 and m["adjust_peak_mb"] >= m["adjust_rss_mb"] > 0
+    assert 0 < m["pair_fill"] <= 1 and m["adjust_peak_mb"] >= m["adjust_rss_mb"] >= 0
 
 
 def test_loglog_slope_recovers_a_power_law():

@@ -1,16 +1,16 @@
 """`fisheye adjust CONFIG [--out DIR]`: input.observations + input.reference -> results.json
 and points.csv.
 
-results.json (SPEC section 4, compact JSON) and points.csv (the adjusted points in the
-reference.csv form, SPEC section 3) are written atomically beside config.effective.yaml, and
-only for a converged adjustment: stale ones from an earlier run are removed first.
+results.json (docs/conventions.md, compact JSON) and points.csv (the adjusted points in the
+reference.csv form) are written atomically beside config.effective.yaml, and only for a
+converged adjustment: stale ones from an earlier run are removed first.
 """
 
 import logging
 from pathlib import Path
 
-from pipeline import config, io
-from pipeline.adjust.engine import adjust
+from pipeline import config, io, results
+from pipeline.commands import config_arguments
 from pipeline.errors import ConfigError
 
 log = logging.getLogger(__name__)
@@ -23,7 +23,13 @@ def _input(cfg, key):
     return path
 
 
+def add_arguments(parser):
+    config_arguments(parser)
+
+
 def main(args):
+    from pipeline.adjust.engine import adjust
+
     cfg = config.load(args.config)
     out_dir = Path(args.out) if args.out else Path(cfg.output.dir)
     observations = io.read_observations(_input(cfg, "observations"))
@@ -32,9 +38,9 @@ def main(args):
     for name in ("results.json", "points.csv"):
         (out_dir / name).unlink(missing_ok=True)
     result = adjust(observations, reference, cfg.camera, cfg.adjustment)
-    results = result.to_json()
-    io.write_json(out_dir / "results.json", results, compact=True)
-    io.write_points(out_dir / "points.csv", results["points"])
+    summary = result.results()
+    results.write(out_dir / "results.json", summary)
+    results.write_points(out_dir / "points.csv", summary)
     config.dump(cfg, out_dir / "config.effective.yaml")
     print(f"adjust: {cfg.adjustment.mode} {cfg.camera.model}, sigma0 {result.sigma0_px:.4f} px, "
           f"{len(result.outliers)} outliers removed, {len(result.warnings)} warnings -> "

@@ -17,7 +17,7 @@ from pipeline.errors import PipelineError
 COMMANDS = {
     "run": "the whole pipeline: detect, match, adjust, report",
     "detect": "detection and identification only -> observations.csv",
-    "adjust": "adjustment from input.observations -> results.json",
+    "adjust": "adjustment from input.observations -> results.json, points.csv",
     "compare": "every model x parameter set (paper Tables 1, 3, 4)",
     "synth": "render a synthetic calibration block with its truth",
     "rectify": "perspective / panoramic views",

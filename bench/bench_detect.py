@@ -12,6 +12,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from bench.peers.detection import blob_detector
 from pipeline import config, io
 from pipeline.camera import Camera, gon_to_rad, nominal_camera, project_object
 from pipeline.detect.detector import detect
@@ -89,15 +90,12 @@ def eccentricity_px(block, truth, scale=1.0):
     return out
 
 
-def _peers(gray8, truth_uv):
-    """Centre errors of cv2.SimpleBlobDetector and of cv2.fitEllipse on Otsu contours."""
-    p = cv2.SimpleBlobDetector_Params()
-    p.filterByColor, p.blobColor = True, 255
-    p.minArea, p.maxArea = 6, 5000
-    p.filterByCircularity, p.filterByInertia, p.filterByConvexity = False, True, True
-    p.minInertiaRatio = 0.1
+def _peers(gray8, diameter_range_px):
+    """Centres found by cv2.SimpleBlobDetector (the settings of bench/peers/detection.py,
+    tuned to the block's disc sizes: its best) and by cv2.fitEllipse on contours."""
     start = time.perf_counter()
-    blobs = np.array([k.pt for k in cv2.SimpleBlobDetector_create(p).detect(gray8)])
+    found = blob_detector(diameter_range_px).detect(gray8)
+    blobs = np.array([k.pt for k in found], float).reshape(-1, 2)
     t_blob = time.perf_counter() - start
     start = time.perf_counter()
     thr = cv2.adaptiveThreshold(gray8, 255, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY, 51, -20)
@@ -164,15 +162,16 @@ def main():
                      sum(d.marker_id is not None for d in det.accepted), wrong,
                      f"{_rms(e_img[i_img < 60]):.4f}", f"{_rms(e_img):.4f}",
                      f"{e_img.max():.3f}", f"{t_det:.2f}", f"{t_id:.2f}"])
-        if len(aruco) < 3:  # the peers on the first three images
-            for label, uv, t in _peers(green.encoded8(), tr.uv_px):
-                peers.setdefault(label, []).append((_nearest_errors(uv, tr.uv_px), t))
-            start = time.perf_counter()
-            default = cv2.aruco.ArucoDetector(
-                cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_250)).detectMarkers(
-                green.encoded8())
-            aruco.append((0 if default[1] is None else len(default[1]),
-                          time.perf_counter() - start, len(det.markers)))
+        # The peers on every image of the block, as ours, with the disc sizes it holds.
+        diameters = np.array(tr.extra["diameter_px"], float)
+        size = (float(diameters.min()) * 0.7, float(diameters.max()) * 1.3)
+        for label, uv, t in _peers(green.encoded8(), size):
+            peers.setdefault(label, []).append((_nearest_errors(uv, tr.uv_px), t))
+        start = time.perf_counter()
+        dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, cfg.targets.dictionary))
+        default = cv2.aruco.ArucoDetector(dictionary).detectMarkers(green.encoded8())
+        aruco.append((0 if default[1] is None else len(default[1]),
+                      time.perf_counter() - start, len(det.markers)))
     e, i = np.concatenate(errs), np.concatenate(incs)
     out = ["## Target measurement (pipeline/detect, pipeline/match)", "",
            f"Block {block.relative_to(ROOT)}: {len(images)} images of 4500 x 3000 px, "

@@ -17,6 +17,7 @@ from pipeline.report.html import write_report
 from pipeline.workflow import stages
 from pipeline.workflow.compare import without_outliers
 from pipeline.workflow.compare_output import write_comparison
+from pipeline.workflow.quality_maps import report_diff_maps, run_uncertainty
 
 log = logging.getLogger("pipeline")
 
@@ -41,6 +42,15 @@ def adjust_results(observations, reference, camera_cfg, settings):
     from pipeline.adjust import adjust
 
     return adjust(observations, reference, camera_cfg, settings).results()
+
+
+def adjust_run(observations, reference, cfg):
+    """(Results, the observations adjusted: eccentricity-corrected where it was)."""
+    from pipeline.adjust.eccentricity import adjust_block, with_eccentricity
+
+    result, correction, adjusted = adjust_block(observations, reference, cfg.camera,
+                                                cfg.adjustment, cfg.targets)
+    return with_eccentricity(result, correction), adjusted
 
 
 class _LogToFile:
@@ -105,22 +115,29 @@ def _run(cfg, out_dir, force, summary, compare):
     summary.images, summary.observations = len(obs.image_names()), len(obs)
     log.info("%d observations in %d images%s", len(obs), summary.images,
              " (detection cached)" if measured.cached else "")
-    results = adjust_results(obs, reference, cfg.camera, cfg.adjustment)
+    results, adjusted_obs = adjust_run(obs, reference, cfg)
     results_file.write(out_dir / "results.json", results)
     summary.sigma0_px = results.sigma0_px
     log.info("adjustment: sigma0 %.4f px, %s", results.sigma0_px,
              "converged" if results.converged else "NOT converged")
+    if results.eccentricity:
+        ecc = results.eccentricity
+        log.info("eccentricity: %d corrections, RMS %.4f px, max %.4f px, %d more adjustments",
+                 ecc["n"], ecc["rms_px"], ecc["max_px"], ecc["rounds"])
     comparison_rows = comparison_results = None
+    diff_maps = []
     if compare:
         outcome = write_comparison(cfg, without_outliers(obs, results), reference, out_dir,
                                    adjust_results)
         comparison_rows = outcome.rows
         comparison_results = {m: r for (a, m, p), r in outcome.results.items()
                               if a == "bundle" and p == "+A"}
-    report = write_report(out_dir / "report.html", results, obs,
+        diff_maps = report_diff_maps(outcome)
+    report = write_report(out_dir / "report.html", results, adjusted_obs,
                           comparison_rows=comparison_rows, comparison_results=comparison_results,
                           overlays=measured.overlays if cfg.report.overlays else (),
                           truth=io.read_json(cfg.input.truth) if cfg.input.truth else None,
-                          title=f"Fisheye calibration: {Path(summary.config).name}")
+                          title=f"Fisheye calibration: {Path(summary.config).name}",
+                          uncertainty=run_uncertainty(results), diff_maps=diff_maps)
     summary.report = str(report)
     summary.status = "ok" if results.converged else "not converged"

@@ -66,8 +66,8 @@ def _small(rows):
 
 def _large(rows):
     block = hall_block(np.random.default_rng(0))
-    _whole_process(rows, "60 images, 25,000 points, whole process (data snooping)", block,
-                   "<= 3", 3)
+    _whole_process(rows, "60 images, 25,000 points, whole process (data snooping, "
+                   "eccentricity correction)", block, "<= 3", 3)
     for snooping in (False, True):
         settings = AdjustmentConfig(outlier_rejection=snooping)
         start, cpu = time.perf_counter(), time.process_time()

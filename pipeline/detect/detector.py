@@ -15,6 +15,7 @@ from pipeline.detect import candidates as cand
 from pipeline.detect import coded
 from pipeline.detect.ellipse import fit_disc
 from pipeline.detect.imageio import GreenImage, from_array
+from pipeline.detect.lit import LitRegion, lit_region
 
 
 @dataclass(frozen=True)
@@ -41,6 +42,7 @@ class Detections:
     rejected: list
     markers: list
     marker_rejections: list = field(default_factory=list)  # (Marker, reason)
+    lit: LitRegion | None = field(default=None, repr=False)
 
     @property
     def uv_px(self):
@@ -70,7 +72,7 @@ def quality_reason(fit, cfg):
     if not fit.ok:
         return fit.reason
     axes = fit.axes_px
-    contrast = fit.contrast
+    contrast = cand.polarity_sign(cfg.polarity) * fit.contrast
     if contrast <= 0:
         return "wrong polarity"
     top = max(abs(fit.inner), abs(fit.outer), 1e-9)
@@ -78,48 +80,64 @@ def quality_reason(fit, cfg):
         return "contrast too low"
     if fit.relative_rms > cfg.max_fit_rms:
         return "disc model does not fit (partly hidden, glare or not a disc)"
+    if fit.side_rms > cfg.max_side_rms:
+        return "disc model does not fit on one side (partly hidden or clipped, or not a disc)"
     if not cfg.min_diameter_px <= fit.diameter_px <= cfg.max_diameter_px:
         return "size out of range"
-    if axes[1] < cfg.min_axis_ratio * axes[0]:
+    minor, major = axes  # DiscFit.axes_px is (minor, major)
+    if minor < cfg.min_axis_ratio * major:
         return "too elongated"
-    if fit.blur_px > max(0.5 * axes[1], 1.5):
+    if fit.blur_px > max(0.5 * minor, 1.5):
         return "edge too blurred for its size"
     return ""
 
 
-def _measure(sig, valid, candidate_centre, shape, cfg):
-    fit = fit_disc(sig, candidate_centre, shape, valid=valid)
-    return fit, quality_reason(fit, cfg)
+def measure(image, valid, centre, shape, cfg, lit=None):
+    """Disc fit started at `centre` with ellipse `shape`, and why it is not a target ('' if
+    it is one); `lit` (LitRegion) flags discs that may be clipped by the image circle."""
+    fit = fit_disc(image, centre, shape, valid=valid)
+    reason = quality_reason(fit, cfg)
+    if not reason and lit is not None and lit.clipped(fit.centre, fit.shape):
+        reason = "clipped by the image circle (next to the unlit part of the image)"
+    if not reason:
+        # Again around the fitted ellipse: a fit started from a guide or a marker had no
+        # candidate test, and the remainder of a partly hidden disc has the edge beside it.
+        reason = surround_reason(image, fit.centre, fit.shape, cand.polarity_sign(cfg.polarity))
+    return fit, reason
 
 
 def to_detection(fit, marker_id=None):
     axes = fit.axes_px
-    return Detection(fit.centre, fit.std, marker_id, fit.diameter_px, float(axes[1] / axes[0]),
-                     float(fit.contrast), float(fit.relative_rms), float(fit.blur_px), fit.shape)
+    return Detection(fit.centre, fit.std, marker_id, fit.diameter_px, float(axes[0] / axes[1]),
+                     abs(float(fit.contrast)), float(fit.relative_rms), float(fit.blur_px),
+                     fit.shape)
 
 
-def _surround_reason(sig, c):
-    levels = cand.surround(sig, c.centre, c.shape)
+def surround_reason(image, centre, shape, sign):
+    """Why the ring around an ellipse is not a target's surround ('' if it is one)."""
+    levels = cand.surround(image, centre, shape)
     if levels is None:
         return "too close to the image border"
     core, ring, spread = levels
-    if core - ring <= 0:
-        return "not brighter than its surround"
+    if sign * (core - ring) <= 0:
+        return "not brighter than its surround" if sign > 0 else "not darker than its surround"
     # The surround of a disc is one flat level (the black square, or the paper of a dark
     # dot): its spread must be small against the disc's contrast.
-    if spread > 0.5 * (core - ring):
+    if spread > 0.5 * sign * (core - ring):
         return "surround not uniform (not a target disc)"
     return ""
 
 
-def find_discs(sig, valid, cfg, marker_mask=None):
-    """Fitted discs and rejections from candidates of the target-bright signal image;
-    candidates on `marker_mask` (ArUco markers read) are marker modules, not discs."""
+def find_discs(image, valid, cfg, marker_mask=None, lit=None):
+    """Fitted discs and rejections from candidates of the (linear green) image; candidates on
+    `marker_mask` (ArUco markers read) are marker modules, not discs; `lit` (LitRegion)
+    skips candidates outside the image circle and flags discs clipped by it."""
     min_area = max(int(np.pi / 4 * (cfg.min_diameter_px * 0.6) ** 2), 3)
     max_area = int(np.pi / 4 * cfg.max_diameter_px ** 2 * 1.3)
     window = 2.5 * cfg.max_diameter_px
-    mask = cand.binary(sig, window, cfg.threshold_ratio)
-    comps, rejected = cand.components(mask, min_area, max_area)
+    mask = cand.binary(image, window, cfg.threshold_ratio, cfg.polarity)
+    sign = cand.polarity_sign(cfg.polarity)
+    comps, rejected = cand.components(mask, min_area, max_area, lit=lit)
     fits = []
     for c in comps:
         u, v = np.round(c.centre).astype(int)
@@ -129,11 +147,11 @@ def find_discs(sig, valid, cfg, marker_mask=None):
         if not 0.75 < c.fill < 1.25:
             rejected.append(cand.Rejected(c.centre, "component not elliptical"))
             continue
-        reason = _surround_reason(sig, c)
+        reason = surround_reason(image, c.centre, c.shape, sign)
         if reason:
             rejected.append(cand.Rejected(c.centre, reason))
             continue
-        fit, reason = _measure(sig, valid, c.centre, c.shape, cfg)
+        fit, reason = measure(image, valid, c.centre, c.shape, cfg, lit)
         if reason:
             rejected.append(cand.Rejected(fit.centre if fit.ok else c.centre, reason,
                                           fit.diameter_px if fit.ok else np.nan))
@@ -159,16 +177,19 @@ def _unique(fits, rejected):
 def detect(image, cfg, markers=True):
     """Detections of one image (array or GreenImage) under TargetsConfig `cfg`."""
     green = _as_green(image)
-    sig = cand.signal(green.data, cfg.polarity)
+    image = green.data
+    lit = lit_region(image, 2.5 * cfg.max_diameter_px)
     found_markers = []
-    if markers and cfg.polarity == "bright":
+    # A dark sheet's markers are ordinary black-on-white ArUco markers, read alike.
+    if markers:
         dictionary = coded.get_dictionary(cfg.dictionary)
-        found_markers, _ = coded.detect_markers(green.encoded8(), dictionary, cfg.min_marker_px,
-                                                cfg.marker_side, cfg.marker_offset)
+        found_markers, _ = coded.detect_markers(lit.blank_unlit(green.encoded8()), dictionary,
+                                                cfg.min_marker_px, cfg.marker_side,
+                                                cfg.marker_offset)
     marker_mask = coded.marker_mask(green.shape, found_markers) if found_markers else None
-    fits, rejected = find_discs(sig, green.valid, cfg, marker_mask)
-    result = Detections(green.shape, [], rejected, [])
-    fits = _fit_missing_coded(sig, green.valid, fits, found_markers, cfg, rejected)
+    fits, rejected = find_discs(image, green.valid, cfg, marker_mask, lit)
+    result = Detections(green.shape, [], rejected, [], lit=lit)
+    fits = _fit_missing_coded(image, green.valid, fits, found_markers, cfg, rejected, lit)
     uv = np.array([f.centre for f in fits]).reshape(-1, 2)
     diam = np.array([f.diameter_px for f in fits])
     pick, reasons = coded.assign_discs(found_markers, uv, diam)
@@ -183,7 +204,7 @@ def detect(image, cfg, markers=True):
     return result
 
 
-def _fit_missing_coded(sig, valid, fits, markers, cfg, rejected):
+def _fit_missing_coded(image, valid, fits, markers, cfg, rejected, lit):
     """A marker whose disc no candidate found: fit the disc at the marker's prediction."""
     uv = np.array([f.centre for f in fits]).reshape(-1, 2)
     added = []
@@ -193,7 +214,7 @@ def _fit_missing_coded(sig, valid, fits, markers, cfg, rejected):
         centre, shape = m.disc_prediction()
         if not np.all(np.isfinite(centre)):
             continue
-        fit, reason = _measure(sig, valid, centre, shape, cfg)
+        fit, reason = measure(image, valid, centre, shape, cfg, lit)
         if reason:
             rejected.append(cand.Rejected(centre, f"disc of marker {m.marker_id}: {reason}"))
             continue

@@ -189,6 +189,52 @@ def read_reference(path):
 OBSERVATION_COLUMNS = ("image", "id", "u", "v", "su", "sv")
 
 
+@dataclass(frozen=True)
+class Distances:
+    """Taped distances or scale bars: id1, id2 (N,), distance_m (N,), sd_m (N,) NaN if absent,
+    line (N,) of each in the file (for messages)."""
+
+    path: str
+    id1: tuple
+    id2: tuple
+    distance_m: np.ndarray
+    sd_m: np.ndarray
+    line: tuple
+
+    def __len__(self):
+        return len(self.id1)
+
+
+def _record_lines(path):
+    """The physical line of every data record (blank lines skipped), for messages."""
+    with open(path, newline="", encoding="utf-8-sig") as handle:
+        reader = csv.reader(handle)
+        return [reader.line_num for row in reader if row][1:]
+
+
+def read_distances(path):
+    """distances.csv (id1,id2,distance_m[,sd_m]); a non-positive distance or sd, a distance
+    from a target to itself and an empty file are InputErrors naming the line."""
+    table, n = _table(path, ("id1", "id2", "distance_m"), ("distance_m", "sd_m"))
+    if not n:
+        raise InputError(f"{path}: no distances")
+    id1, id2 = table["id1"], table["id2"]
+    lines = _record_lines(path)
+    for i, (a, b) in enumerate(zip(id1, id2)):
+        if not a or not b:
+            raise InputError(f"{path}:{lines[i]}: empty id1 or id2")
+        if a == b:
+            raise InputError(f"{path}:{lines[i]}: a distance from {a!r} to itself; name two "
+                             "targets")
+    dist = _numbers(path, table, "distance_m")
+    if (dist <= 0).any():
+        i = int(np.argmax(dist <= 0))
+        raise InputError(f"{path}:{lines[i]}: distance_m must be positive "
+                         f"({table['distance_m'][i].strip()!r})")
+    sd = _numbers(path, table, "sd_m", optional=True)
+    return Distances(str(path), tuple(id1), tuple(id2), dist, sd, tuple(lines))
+
+
 def read_observations(path):
     table, n = _table(path, ("image", "id", "u", "v"), OBSERVATION_COLUMNS[2:])
     images, ids = table["image"], table["id"]

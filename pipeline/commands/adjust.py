@@ -1,6 +1,9 @@
 """`fisheye adjust CONFIG [--out DIR]`: input.observations + input.reference -> results.json
 and points.csv.
 
+Without input.reference the block is bootstrapped from its observations
+(pipeline.adjust.unsurveyed, docs/unsurveyed.md), scaled by input.distances if given.
+
 results.json (docs/conventions.md, compact JSON) and points.csv (the adjusted points in the
 reference.csv form) are written atomically beside config.effective.yaml, and only for a
 converged adjustment: stale ones from an earlier run are removed first.
@@ -33,18 +36,28 @@ def main(args):
     cfg = config.load(args.config)
     out_dir = Path(args.out) if args.out else Path(cfg.output.dir)
     observations = io.read_observations(_input(cfg, "observations"))
-    reference = io.read_reference(_input(cfg, "reference"))
+    reference = io.read_reference(cfg.input.reference) if cfg.input.reference else None
+    distances = io.read_distances(cfg.input.distances) \
+        if cfg.input.distances and reference is None else None
     out_dir.mkdir(parents=True, exist_ok=True)
     for name in ("results.json", "points.csv"):
         (out_dir / name).unlink(missing_ok=True)
-    result, correction, _ = adjust_block(observations, reference, cfg.camera, cfg.adjustment,
-                                         cfg.targets)
-    summary = with_eccentricity(result, correction)
-    results.write(out_dir / "results.json", summary)
-    results.write_points(out_dir / "points.csv", summary)
+    if reference is None:  # no survey: bootstrapped from the coded targets, points.csv
+        from pipeline.adjust.unsurveyed import adjust_unsurveyed
+
+        outcome = adjust_unsurveyed(observations, cfg.camera, cfg.adjustment, distances,
+                                    targets=cfg.targets)
+        result, typed = outcome.result, outcome.results
+        io.write_reference(out_dir / "points.csv", outcome.points)
+    else:
+        result, correction, _ = adjust_block(observations, reference, cfg.camera,
+                                             cfg.adjustment, cfg.targets)
+        typed = with_eccentricity(result, correction)
+        results.write_points(out_dir / "points.csv", typed)
+    results.write(out_dir / "results.json", typed)
     config.dump(cfg, out_dir / "config.effective.yaml")
-    ecc = "" if correction is None else \
-        f", eccentricity RMS {correction.to_json()['rms_px']:.4f} px corrected"
+    ecc = "" if typed.eccentricity is None else \
+        f", eccentricity RMS {typed.eccentricity['rms_px']:.4f} px corrected"
     print(f"adjust: {cfg.adjustment.mode} {cfg.camera.model}, sigma0 {result.sigma0_px:.4f} px, "
           f"{len(result.outliers)} outliers removed, {len(result.warnings)} warnings{ecc} -> "
           f"{out_dir / 'results.json'}")

@@ -38,7 +38,9 @@ def test_the_files_residuals_are_the_adjustments(adjusted, tmp_path):
     held, recomputed = compute_residuals(res, obs), compute_residuals(
         results.read(tmp_path / "results.json"), obs)
     assert list(held.ids) == list(recomputed.ids)
-    np.testing.assert_allclose(held.residual_px, recomputed.residual_px, atol=1e-9)
+    # 1e-8 px: the room block has stations at the omega-phi-kappa gimbal lock, where the
+    # angles in the file carry the rotation to ~2e-12 rad only (~2e-9 px at c = 1000 px).
+    np.testing.assert_allclose(held.residual_px, recomputed.residual_px, atol=1e-8)
     assert 0.15 < held.rms_px() / np.sqrt(2) < 0.25  # the injected 0.2 px per axis
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import yaml
 
 from pipeline.camera import MODEL_NAMES, PARAM_NAMES
-from pipeline.errors import ConfigError
+from pipeline.errors import ConfigError, short_repr
 
 
 def option(default, help="", *, choices=None, min=None, max=None, path=False, unit=""):
@@ -139,21 +139,21 @@ def _nearest(key, valid):
 def _check_scalar(value, kind, key_path):
     if kind is bool:
         if not isinstance(value, bool):
-            raise ConfigError(f"{key_path}: expected true or false, got {value!r}")
+            raise ConfigError(f"{key_path}: expected true or false, got {short_repr(value)}")
         return value
     if kind is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{key_path}: expected an integer, got {value!r}")
+            raise ConfigError(f"{key_path}: expected an integer, got {short_repr(value)}")
         return value
     if kind is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{key_path}: expected a number, got {value!r}")
+            raise ConfigError(f"{key_path}: expected a number, got {short_repr(value)}")
         if not math.isfinite(value):
-            raise ConfigError(f"{key_path}: expected a finite number, got {value!r}")
+            raise ConfigError(f"{key_path}: expected a finite number, got {short_repr(value)}")
         return float(value)
     if kind is str:
         if not isinstance(value, str):
-            raise ConfigError(f"{key_path}: expected a string, got {value!r}")
+            raise ConfigError(f"{key_path}: expected a string, got {short_repr(value)}")
         return value
     return value
 
@@ -163,12 +163,13 @@ def _check_range(value, meta, key_path):
     for item in items:
         choices = meta.get("choices")
         if choices is not None and item not in choices:
-            raise ConfigError(f"{key_path}: {item!r} is not one of {', '.join(map(str, choices))}"
-                              f"{_nearest(str(item), [str(c) for c in choices])}")
+            raise ConfigError(f"{key_path}: {short_repr(item)} is not one of "
+                              f"{', '.join(map(str, choices))}"
+                              f"{_nearest(str(item)[:80], [str(c) for c in choices])}")
         if meta.get("min") is not None and item < meta["min"]:
-            raise ConfigError(f"{key_path}: {item!r} is below the minimum {meta['min']}")
+            raise ConfigError(f"{key_path}: {short_repr(item)} is below the minimum {meta['min']}")
         if meta.get("max") is not None and item > meta["max"]:
-            raise ConfigError(f"{key_path}: {item!r} is above the maximum {meta['max']}")
+            raise ConfigError(f"{key_path}: {short_repr(item)} is above the maximum {meta['max']}")
 
 
 def _convert(value, kind, meta, key_path, base_dir):
@@ -177,7 +178,7 @@ def _convert(value, kind, meta, key_path, base_dir):
         return build(kind, value, key_path, base_dir)
     if kind is tuple or origin is tuple:
         if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{key_path}: expected a list, got {value!r}")
+            raise ConfigError(f"{key_path}: expected a list, got {short_repr(value)}")
         args = typing.get_args(kind)
         item_kind = args[0] if args else str
         value = tuple(_check_scalar(v, item_kind, f"{key_path}[{i}]") for i, v in enumerate(value))
@@ -200,14 +201,15 @@ def build(cls, data, key_path="", base_dir="."):
     if data is None:
         data = {}
     if not isinstance(data, dict):
-        raise ConfigError(f"{key_path or 'config'}: expected a mapping, got {data!r}")
+        raise ConfigError(f"{key_path or 'config'}: expected a mapping, got {short_repr(data)}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     kwargs = {}
     for key, value in data.items():
         path = f"{key_path}.{key}" if key_path else str(key)
         if key not in fields:
-            raise ConfigError(f"unknown config key {path!r}{_nearest(str(key), list(fields))}")
+            raise ConfigError(f"unknown config key {short_repr(path)}"
+                              f"{_nearest(str(key)[:80], list(fields))}")
         kwargs[key] = _convert(value, hints[key], fields[key].metadata, path, base_dir)
     for name, f in fields.items():
         if name in kwargs:
@@ -220,17 +222,70 @@ def build(cls, data, key_path="", base_dir="."):
     return cls(**kwargs)
 
 
+# A config is a few kilobytes and a few hundred values; these bounds refuse hostile files
+# (a "billion laughs" of nested aliases, a huge file) before any work grows with them.
+MAX_CONFIG_BYTES = 1 << 20
+MAX_CONFIG_NODES = 100_000
+
+
+class _BoundedLoader(yaml.SafeLoader):
+    """SafeLoader that refuses a document whose aliases expand to more than MAX_CONFIG_NODES
+    values. Composing is cheap (an alias is a reference to the anchored node); the cost comes
+    later, in whatever walks the expanded value, so the expanded size is counted here, on the
+    node graph, with each shared node's size computed once."""
+
+    def compose_document(self):
+        node = super().compose_document()
+        if node is not None and _expanded_size(node) > MAX_CONFIG_NODES:
+            raise ConfigError(f"its YAML aliases expand to more than {MAX_CONFIG_NODES} values "
+                              "(an alias bomb?); write the values out without nested aliases")
+        return node
+
+
+def _expanded_size(root):
+    """Values in the node tree once every alias is expanded, by a memoised post-order walk
+    (iterative: nesting depth is the attacker's choice too)."""
+    sizes, open_nodes, stack = {}, set(), [(root, False)]
+    while stack:
+        node, ready = stack.pop()
+        if id(node) in sizes:
+            continue
+        if not ready and id(node) in open_nodes:
+            raise ConfigError("a YAML alias refers to a value that contains it (a recursive "
+                              "alias); write the values out")
+        children = [] if isinstance(node, yaml.ScalarNode) else \
+            [c for pair in node.value for c in pair] if isinstance(node, yaml.MappingNode) \
+            else list(node.value)
+        if not ready:
+            open_nodes.add(id(node))
+            stack.append((node, True))
+            stack.extend((c, False) for c in children if id(c) not in sizes)
+            continue
+        total = 1 + sum(sizes.get(id(c), 0) for c in children)
+        sizes[id(node)] = min(total, MAX_CONFIG_NODES + 1)
+    return sizes[id(root)]
+
+
 def read_yaml(path):
-    """The mapping in a YAML file; a missing or malformed file is a ConfigError."""
+    """The mapping in a YAML file; a missing, malformed or hostile file is a ConfigError."""
     path = Path(path)
     try:
+        size = path.stat().st_size
+        if size > MAX_CONFIG_BYTES:
+            raise ConfigError(f"{path}: {size / 2**20:.1f} MB is not a config (the limit is "
+                              f"{MAX_CONFIG_BYTES >> 20} MB); check the file name")
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read config ({exc.strerror})") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start})") from exc
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from exc
+        data = yaml.load(text, Loader=_BoundedLoader)  # noqa: S506 - a SafeLoader subclass
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from exc
+    except (yaml.YAMLError, RecursionError) as exc:
+        first = (str(exc).splitlines() or [type(exc).__name__])[0][:200]
+        raise ConfigError(f"{path}: not valid YAML ({first})") from exc
     if data is not None and not isinstance(data, dict):
         raise ConfigError(f"{path}: the top level must be a mapping of sections")
     return data or {}

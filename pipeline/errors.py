@@ -1,5 +1,17 @@
 """Exception hierarchy; the CLI maps each class to an exit status (SPEC section 5)."""
 
+import reprlib
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxdict, _REPR.maxstring, _REPR.maxother = 2, 4, 4, 40, 40
+
+
+def short_repr(value, limit=60):
+    """repr of a value for a one-line message, bounded however large or nested the value is
+    (a YAML alias bomb is a tiny file whose full repr runs to gigabytes)."""
+    text = _REPR.repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
 
 class PipelineError(Exception):
     """Base class: a failure with a one-line message that says what to do."""

@@ -147,6 +147,7 @@ def prepare(observations, reference, camera_cfg, settings, initial=None, rng=Non
     start = None if initial is None else dict(initial.get("exteriors", {}))
     exteriors = _start_exteriors(obs.subset(keep), ref_index, reference, names, camera, start,
                                  rng, warnings, settings.mode)
+    _check_oriented(exteriors, names, obs, camera_cfg, settings, warnings)
     keep &= np.array([img in exteriors for img in obs.images])
     names = [n for n in names if n in exteriors]
     img_index = {n: a for a, n in enumerate(names)}
@@ -183,6 +184,25 @@ def prepare(observations, reference, camera_cfg, settings, initial=None, rng=Non
     state = State(rot[used_img], centre[used_img], params, points[used_pt])
     _check_solvable(layout, settings)
     return layout, state, warnings
+
+
+def _check_oriented(exteriors, names, obs, camera_cfg, settings, warnings):
+    """Too few images with a start orientation for the mode: an error naming the first reason
+    and where the observations lie on the sensor. Every resection failing at once points at
+    the camera config (sensor size, pixel size, c, model) contradicting the measurements, so
+    it is bad input (exit 2) rather than weak geometry."""
+    need = 2 if settings.mode == "bundle" else 1
+    if len(exteriors) >= need:
+        return
+    u, v = obs.uv_px[:, 0], obs.uv_px[:, 1]
+    reasons = [w for w in warnings if "no start orientation" in w][:1]
+    first = f" ({reasons[0].replace('left out, ', '')[:120]})" if reasons else ""
+    raise InputError(
+        f"{len(exteriors)} of {len(names)} images got a start orientation, {settings.mode} "
+        f"needs {need}{first}; the observations span u {u.min():.0f}..{u.max():.0f}, "
+        f"v {v.min():.0f}..{v.max():.0f} px of the {camera_cfg.width_px} x "
+        f"{camera_cfg.height_px} px sensor: check camera width_px, height_px, pixel_size_mm, "
+        "c_mm and model")
 
 
 def _check_coincident(reference, observed):

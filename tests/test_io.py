@@ -1,5 +1,8 @@
 """CSV readers: spreadsheet byte order marks, wrong encodings and broken rows."""
 
+import json
+import os
+
 import pytest
 
 from pipeline import io
@@ -36,3 +39,23 @@ def test_files_are_written_readable_by_others(tmp_path):
     target = tmp_path / "r.json"
     io.write_json(target, {"a": 1})
     assert target.stat().st_mode & 0o044 == 0o044
+
+
+def test_atomic_write_removes_temp_files_of_dead_writers_only(tmp_path):
+    import subprocess
+    import sys
+
+    from pipeline.io import temp_prefix, write_json
+
+    target = tmp_path / "results.json"
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True)
+    dead_pid = int(dead.stdout)  # exited: its temp file is a leftover of a killed run
+    stale = tmp_path / (temp_prefix(target, dead_pid) + "abc123")
+    live = tmp_path / (temp_prefix(target, os.getppid()) + "def456")  # a live writer's
+    other = tmp_path / ".report.html.tmp-otherhost-1-xyz"
+    for path in (stale, live, other):
+        path.write_text("half", encoding="utf-8")
+    write_json(target, {"a": 1})
+    assert not stale.exists() and live.exists() and other.exists()
+    assert json.loads(target.read_text(encoding="utf-8")) == {"a": 1}

@@ -12,7 +12,7 @@ from pathlib import Path
 import cv2
 
 from pipeline.errors import InputError
-from pipeline.io import atomic_write
+from pipeline.io import atomic_write, check_output_file
 from pipeline.use.camera_file import load_cameras, write_camera_file
 from pipeline.use.export import (
     OPENCV_LIMIT_DEG,
@@ -21,16 +21,18 @@ from pipeline.use.export import (
     observed_field_deg,
     sensor_field_deg,
 )
+from pipeline.workflow.outputs import register_export
 
 OPENCV_MODEL = {"opencv-fisheye": "opencv-fisheye", "opencv": "opencv-rational"}
 
 
 def write_opencv_yaml(path, fit, source=""):
-    """cv2.FileStorage YAML of a fit; extra keys: model, max_incidence_deg, n_rays, source."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.yaml")  # FileStorage picks the format by suffix
-    storage = cv2.FileStorage(str(tmp), cv2.FILE_STORAGE_WRITE)
+    """cv2.FileStorage YAML of a fit; extra keys: model, max_incidence_deg, n_rays, source.
+
+    FileStorage formats in memory and our atomic write puts it on disk, so a folder that
+    cannot be written is a clear OSError of ours, never an OpenCV emitter error."""
+    # The name only tells FileStorage the format (YAML); nothing is written under it.
+    storage = cv2.FileStorage("calibration.yaml", cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_MEMORY)
     storage.write("model", fit.model)
     storage.write("image_width", fit.width_px)
     storage.write("image_height", fit.height_px)
@@ -43,8 +45,8 @@ def write_opencv_yaml(path, fit, source=""):
     storage.write("n_rays", fit.n_rays)
     if source:
         storage.write("source", source)
-    storage.release()
-    tmp.replace(path)
+    text = storage.releaseAndGetString()
+    atomic_write(path, lambda handle: handle.write(text))
 
 
 COLMAP_MODEL = {"opencv-fisheye": "OPENCV_FISHEYE", "opencv-rational": "FULL_OPENCV"}
@@ -108,8 +110,12 @@ def _report(fit, path):
 def main(args):
     cameras = load_cameras(args.results)
     out = Path(args.out)
+    if args.format == "colmap" and out.is_dir():
+        out = out / "cameras.txt"
+    check_output_file(out, inputs=(args.results,))  # before any fitting work
     if args.tolerance_px <= 0:
         raise InputError(f"--tolerance-px {args.tolerance_px}: must be positive")
+    register_export(args.results, out)  # a rerun of the run removes it with the rest
     if args.format == "json":
         write_camera_file(out, cameras, source=str(args.results))
         print(f"{out}: camera file ({cameras.common.model}, {len(cameras.per_image)} "
@@ -117,8 +123,6 @@ def main(args):
         return 0
     field = fitted_field_deg(args, cameras)
     if args.format == "colmap":
-        if out.is_dir():
-            out = out / "cameras.txt"
         labels = [("common interior orientation", cameras.common)] + \
             [(f"image {name}", cam) for name, cam in sorted(cameras.per_image.items())]
         fits = [(label, colmap_fit(cam, field, args.tolerance_px)) for label, cam in labels]

@@ -1,8 +1,10 @@
 """`fisheye run`: load -> detect -> match -> adjust -> report into one output folder.
 
 The folder holds observations.csv, results.json, report.html, config.effective.yaml, run.log
-and, with report.compare, comparison.csv / comparison.md. results.json is written atomically
-and only for a converged adjustment; a stale one from an earlier run is removed first.
+and, with report.compare, comparison.csv / comparison.md. The calibration outputs are one
+unit (pipeline.workflow.outputs): an earlier run's are removed first, and a run that fails
+removes what it wrote, so no folder shows an old calibration beside a new failure. One
+config's failure, whatever its kind, is its summary line: the batch goes on.
 """
 
 import dataclasses
@@ -11,11 +13,12 @@ import time
 from pathlib import Path
 
 from pipeline import config, io
-from pipeline.errors import PipelineError
+from pipeline.errors import InputError, PipelineError
 from pipeline.report.html import write_report
 from pipeline.workflow import stages
 from pipeline.workflow.compare import without_outliers
 from pipeline.workflow.compare_output import write_comparison
+from pipeline.workflow.outputs import remove_outputs
 
 log = logging.getLogger("pipeline")
 
@@ -66,35 +69,74 @@ def output_dir(cfg, out):
     return Path(out) if out else Path(cfg.output.dir)
 
 
+def make_output_dir(out_dir):
+    """The output folder, created; one that is an existing file is bad input."""
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"output.dir {out_dir} is an existing file, not a folder; give a "
+                         "folder path (or --out DIR)")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"output.dir {out_dir}: cannot create it ({exc.strerror or exc})") \
+            from exc
+    return out_dir
+
+
+def _os_error(exc):
+    """An OSError met while running (a read-only or full disk, a vanished folder) as bad input
+    with the file it concerns."""
+    where = f"{exc.filename}: " if exc.filename else ""
+    return InputError(f"{where}{exc.strerror or exc}")
+
+
 def run_config(path, out=None, force=False, compare=None):
-    """Run one config; never raises for bad input or failed adjustments: see the summary."""
+    """Run one config; never raises for bad input, failed adjustments or a bug: see the
+    summary (a bug is exit 1 with its one line, the traceback in run.log)."""
     summary = RunSummary(config=str(path))
     start = time.perf_counter()
     try:
         cfg = config.load(path)
-        out_dir = output_dir(cfg, out)
-        out_dir.mkdir(parents=True, exist_ok=True)
+        out_dir = make_output_dir(output_dir(cfg, out))
         summary.out_dir = str(out_dir)
         with _LogToFile(out_dir / "run.log"):
             try:
                 _run(cfg, out_dir, force, summary,
                      cfg.report.compare if compare is None else compare)
-            except PipelineError as exc:
-                log.error("%s", exc)  # into run.log; the caller prints the one-line reason
+            except BaseException as exc:
+                remove_outputs(out_dir)  # none of this run's calibration outputs survive it
+                if isinstance(exc, OSError):
+                    raise _os_error(exc) from exc
+                if isinstance(exc, PipelineError):
+                    log.error("%s", exc)  # into run.log; the caller prints the reason
+                elif isinstance(exc, Exception):
+                    log.exception("internal error")
                 raise
     except PipelineError as exc:
-        text = str(exc)
-        summary.message = text if text.startswith(str(path)) else f"{path}: {text}"
-        summary.exit_code = exc.exit_code
-        summary.status = "not converged" if exc.exit_code == 1 else "failed"
+        _failed(summary, path, str(exc), exc.exit_code)
+    except OSError as exc:  # run.log itself cannot be written
+        _failed(summary, path, str(_os_error(exc)), 2)
+    except Exception as exc:  # noqa: BLE001 - one config's bug must not stop the batch
+        first = (str(exc).splitlines() or [""])[0][:200]
+        _failed(summary, path, f"internal error ({type(exc).__name__}: {first}); see run.log "
+                "and report it", 1, status="failed")
     summary.seconds = time.perf_counter() - start
     return summary
 
 
+def _failed(summary, path, text, code, status=None):
+    summary.message = text if text.startswith(str(path)) else f"{path}: {text}"
+    summary.exit_code = code
+    summary.status = status or ("not converged" if code == 1 else "failed")
+
+
 def _run(cfg, out_dir, force, summary, compare):
+    measured_before = out_dir / "observations.csv"
+    own_input = cfg.input.observations and \
+        Path(cfg.input.observations).resolve() == measured_before.resolve()
+    # The earlier run's outputs, as one unit (its observations too, unless they are the input).
+    remove_outputs(out_dir, also=() if own_input else ("observations.csv",))
     config.dump(cfg, out_dir / "config.effective.yaml")
-    stale = out_dir / "results.json"
-    stale.unlink(missing_ok=True)
     reference = stages.read_reference(cfg)
     measured = stages.measure(cfg, out_dir, force)
     summary.image_failures = [row for row in measured.summary if row.get("status") != "ok"]

@@ -7,7 +7,9 @@ SPEC exit status (2 bad input, 1 no convergence); `--debug` shows the traceback.
 
 import argparse
 import importlib
+import signal
 import sys
+import threading
 import traceback
 
 from pipeline import __version__
@@ -124,9 +126,29 @@ def _fail(args, message, code):
     return code
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that the same cleanup runs (workers stopped, temporary
+    files removed, partial outputs not left behind)."""
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated(signum)
+
+
 def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        return _run(args)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _run(args):
     try:
         _preflight(args)
         return int(_implementation(args.command)(args) or 0)
@@ -136,11 +158,14 @@ def main(argv=None):
         where = f"{exc.filename}: " if exc.filename else ""
         return _fail(args, f"{where}{exc.strerror or exc}", 2)
     except Exception as exc:  # noqa: BLE001 - a bug still gets one line, not a traceback
-        return _fail(args, f"internal error ({type(exc).__name__}: {exc}); rerun with --debug "
-                     "and report it", 1)
-    except KeyboardInterrupt:
-        print(f"fisheye {args.command}: interrupted", file=sys.stderr)
-        return 130
+        first = (str(exc).splitlines() or [""])[0][:200]
+        return _fail(args, f"internal error ({type(exc).__name__}: {first}); rerun with "
+                     "--debug and report it", 1)
+    except KeyboardInterrupt as exc:
+        terminated = isinstance(exc, Terminated)
+        print(f"fisheye {args.command}: {'terminated' if terminated else 'interrupted'}",
+              file=sys.stderr)
+        return 128 + (signal.SIGTERM if terminated else signal.SIGINT)
 
 
 if __name__ == "__main__":

@@ -206,15 +206,18 @@ def _pid_alive(pid):
 
 
 def remove_stale_temps(path):
-    """Remove the leftover temporary files of `path` whose writing process has died."""
+    """Remove the leftover temporary files whose writing process has died: those of file
+    `path`, or of every file in `path` when it is a folder."""
     path = Path(path)
-    head = f".{path.name}.tmp-{_HOST}-"
+    folder, name = (path, None) if path.is_dir() else (path.parent, path.name)
+    marker = f".tmp-{_HOST}-"
     try:
-        candidates = [p for p in path.parent.iterdir() if p.name.startswith(head)]
+        candidates = [p for p in folder.iterdir() if p.name.startswith(".")
+                      and marker in p.name and (name is None or p.name.startswith(f".{name}."))]
     except OSError:
         return
     for leftover in candidates:
-        pid = leftover.name[len(head):].split("-", 1)[0]
+        pid = leftover.name.rsplit(marker, 1)[1].split("-", 1)[0]
         if pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
             leftover.unlink(missing_ok=True)
 
@@ -239,11 +242,14 @@ def check_output_file(path, inputs=(), option="--out"):
                          "another place")
 
 
-def atomic_write(path, write_body, newline=None):
-    """Write through a temporary file in the same folder and rename, so no half file remains."""
+def atomic_write(path, write_body, newline=None, clean=True):
+    """Write through a temporary file in the same folder and rename, so no half file remains.
+    clean: first remove the leftovers of dead writers of this file (a writer of many files in
+    one folder sweeps the folder once instead)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    remove_stale_temps(path)
+    if clean:
+        remove_stale_temps(path)
     fd, tmp = tempfile.mkstemp(prefix=temp_prefix(path), dir=path.parent)
     umask = os.umask(0)
     os.umask(umask)

@@ -10,6 +10,7 @@ from pathlib import Path
 from pipeline import config, io
 from pipeline.adjust.engine import adjust
 from pipeline.errors import ConfigError
+from pipeline.limits import check_adjustment
 
 log = logging.getLogger(__name__)
 
@@ -28,6 +29,7 @@ def main(args):
     reference = io.read_reference(_input(cfg, "reference"))
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "results.json").unlink(missing_ok=True)
+    check_adjustment(len(observations), cfg.memory_gb)
     result = adjust(observations, reference, cfg.camera, cfg.adjustment)
     io.write_json(out_dir / "results.json", result.to_json())
     config.dump(cfg, out_dir / "config.effective.yaml")

@@ -32,7 +32,10 @@ def add_rectify_options(parser):
     out.add_argument("--transparent", action="store_true",
                      help="alpha channel, transparent where no source pixel (PNG/TIFF)")
     out.add_argument("--jobs", type=int, default=0, metavar="N",
-                     help="images rectified in parallel [0: one per core]")
+                     help="images rectified in parallel [0: one per core; capped at the cores]")
+    out.add_argument("--memory-gb", type=float, default=0.0, metavar="GB",
+                     help="memory the views may use; a larger view is refused with its "
+                     "estimate [0: what is available]")
 
 
 def add_export_options(parser):

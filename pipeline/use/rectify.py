@@ -7,6 +7,7 @@ that fall off the sensor, get no source: black, or transparent with --transparen
 """
 
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +17,8 @@ import numpy as np
 
 from pipeline.camera import Camera, angles_from_matrix, rotation_matrix
 from pipeline.errors import InputError
+from pipeline.io import remove_stale_temps, temp_prefix
+from pipeline.parallel import worker_count
 
 INTERPOLATIONS = {"linear": cv2.INTER_LINEAR, "cubic": cv2.INTER_CUBIC,
                   "lanczos": cv2.INTER_LANCZOS4}
@@ -153,7 +156,8 @@ def _rectify_one(source, cameras, cache, view, out_dir, interpolation, transpare
                              "full-resolution images of the calibrated camera")
     out = apply_tables(image, cache.get(camera), interpolation, transparent)
     target = output_path(out_dir, source, view.kind, transparent)
-    partial = target.with_name(f".{target.stem}.partial{target.suffix}")  # cv2 needs the suffix
+    # Named after this process, so a rerun removes it if we are killed; cv2 needs the suffix.
+    partial = target.with_name(f"{temp_prefix(target)}{threading.get_ident()}{target.suffix}")
     if not cv2.imwrite(str(partial), out):
         partial.unlink(missing_ok=True)
         return RectifyResult(source, None, f"cannot write {target}")
@@ -170,9 +174,10 @@ def rectify_files(cameras, view, files, out_dir, interpolation="linear", transpa
     remap and imwrite, so threads run the images in parallel.
     """
     Path(out_dir).mkdir(parents=True, exist_ok=True)
+    remove_stale_temps(out_dir)  # of a rectify that was killed
     cache = _TableCache(view, cameras.common)
     sidecar = sidecar or (lambda *args: None)
-    workers = jobs or os.cpu_count() or 1
+    workers = worker_count(jobs, len(files))  # jobs: 1000 is not 1000 threads
     with ThreadPoolExecutor(max_workers=workers) as pool:
         return list(pool.map(lambda f: _rectify_one(f, cameras, cache, view, out_dir,
                                                     interpolation, transparent, sidecar), files))

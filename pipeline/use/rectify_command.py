@@ -13,6 +13,7 @@ import numpy as np
 from pipeline.camera import gon_to_rad, rotation_matrix
 from pipeline.errors import InputError
 from pipeline.io import write_json
+from pipeline.limits import check_view
 from pipeline.use.camera_file import CameraSet, camera_file_dict, load_cameras
 from pipeline.use.rectify import exterior_of_view, find_images, rectify_files, view_camera
 from pipeline.use.views import PanoramaView, PerspectiveView, view_rotation
@@ -42,7 +43,7 @@ def build_view(args, camera):
             width, height = args.size
         else:
             width = height = int(round(2.0 * scale * np.tan(np.radians(args.fov) / 2.0)))
-        _check_size(width, height)
+        _check_size(width, height, args.memory_gb)
         return PerspectiveView(width, height, args.fov, rotation)
     az = tuple(args.azimuth_range)
     el = tuple(args.elevation_range or DEFAULT_ELEVATION[args.view])
@@ -62,13 +63,14 @@ def build_view(args, camera):
         span = (np.radians(el[1] - el[0]) if args.view == "equirectangular"
                 else np.tan(np.radians(el[1])) - np.tan(np.radians(el[0])))
         height = int(round(span * ppd * 180.0 / np.pi))
-    _check_size(width, height)
+    _check_size(width, height, args.memory_gb)
     return PanoramaView(args.view, width, height, az, el, rotation)
 
 
-def _check_size(width, height):
+def _check_size(width, height, memory_gb=0.0):
     if not (0 < width <= 30000 and 0 < height <= 30000):
         raise InputError(f"output size {width} x {height} px: give --size W H between 1 and 30000")
+    check_view(width, height, memory_gb)  # before any table is built
 
 
 def sidecar_writer(view, cameras, results_path):

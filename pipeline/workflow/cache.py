@@ -1,5 +1,8 @@
 """Stage outputs cached under a hash of their inputs and settings.
 
+A folder is trusted only with its DONE marker; one without it is an interrupted run, which
+`resume` continues (the detection keeps each finished image in an archive inside it).
+
 A key covers the settings (as a canonical JSON text) and the input files by name, size and
 content hash, so editing only adjustment settings leaves the detection cache valid.
 """
@@ -8,6 +11,8 @@ import hashlib
 import json
 import shutil
 from pathlib import Path
+
+from pipeline.io import atomic_write
 
 
 def file_digest(path, chunk=1 << 20):
@@ -48,5 +53,13 @@ class StageCache:
         folder.mkdir(parents=True)
         return folder
 
+    def resume(self, stage, key):
+        """The stage folder kept as an interrupted run left it: its complete per-item parts
+        (an ImageArchive) are reused, its DONE marker is gone until it completes again."""
+        folder = self.folder(stage, key)
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / "DONE").unlink(missing_ok=True)
+        return folder
+
     def commit(self, folder):
-        (Path(folder) / "DONE").write_text("ok\n", encoding="utf-8")
+        atomic_write(Path(folder) / "DONE", lambda handle: handle.write("ok\n"))

@@ -10,10 +10,14 @@ measure the listed targets near their positions. Writes to the output folder:
   status, message); an image that fails is a line with its reason, and the batch goes on;
 - overlays/IMAGE.jpg: the diagnostic overlay of each image.
 
-The detection step is also `detect_to_folder(cfg, folder)` for `fisheye run`.
+The detection step is also `detect_to_folder(cfg, folder, archive=...)` for `fisheye run`,
+which keeps each finished image's result in an ImageArchive and skips the images it holds.
 """
 
+import contextlib
+import dataclasses
 import functools
+import logging
 import multiprocessing
 import re
 import sys
@@ -31,9 +35,16 @@ from pipeline.detect.candidates import signal
 from pipeline.detect.detector import detect
 from pipeline.detect.imageio import IMAGE_SUFFIXES, read_green
 from pipeline.errors import InputError, PipelineError
-from pipeline.parallel import map_items
+from pipeline.limits import (
+    budget_bytes,
+    check_detection,
+    check_image_header,
+    detection_bytes,
+)
+from pipeline.parallel import WorkerLost, map_items
 from pipeline.workflow.progress import Progress
 
+log = logging.getLogger(__name__)
 QUALITY_COLUMNS = ("kind", "diameter_px", "axis_ratio", "contrast", "fit_rms", "blur_px")
 SUMMARY_COLUMNS = ("image", "status", "found", "coded", "uncoded", "unmatched", "rejected",
                    "markers_rejected", "seconds", "message")
@@ -95,6 +106,7 @@ def process_image(path, job):
         cv2.setNumThreads(1)  # one image per process: no oversubscription
     start = time.perf_counter()
     try:
+        check_image_header(path, job.cfg.camera)  # before decoding: a huge image is refused
         green = read_green(path)
         result = _measure(name, green, job)
     except PipelineError as exc:
@@ -165,10 +177,16 @@ def _read_approximate(path):
     return out
 
 
-def detect_to_folder(cfg, folder, progress=True):
+LOST = "worker lost"  # the summary status of an image whose process died: retried by a rerun
+
+
+def detect_to_folder(cfg, folder, progress=True, archive=None):
     """Run detection over all images of cfg.input.images into `folder`; returns the
-    ImageResults. Per-image failures are recorded in detections.csv, not raised."""
+    ImageResults. Per-image failures are recorded in detections.csv, not raised. With an
+    ImageArchive, images it holds are not measured again and each new result is kept in it as
+    soon as it arrives."""
     folder = Path(folder)
+    check_detection(cfg.camera, cfg.memory_gb)
     images = list_images(cfg.input.images)
     approximate = _read_approximate(cfg.input.approximate) if cfg.input.approximate else None
     reference = None
@@ -182,16 +200,24 @@ def detect_to_folder(cfg, folder, progress=True):
     job = Job(cfg, reference, approximate, str(overlays))
     # Local processes by default, or a Dask cluster (executor: dask); completion order,
     # then back to the images' order for the files.
-    outcomes = {}
+    outcomes = _archived(archive, images)
     work = functools.partial(process_image, job=job)
-    bar = Progress(len(images), "detect") if progress else None
-    for path, res in map_items(work, images, cfg.executor, cfg.jobs, cfg.scheduler):
-        if isinstance(res, Exception):  # a worker that died outright, not a bad image
-            res = ImageResult(Path(path).stem, error=f"{type(res).__name__}: {res}",
-                              summary={"status": "failed"})
-        outcomes[path] = res
-        if bar is not None:
-            bar.step(res.name)
+    bar = Progress(len(images) - len(outcomes), "detect") if progress else None
+    todo = [path for path in images if path not in outcomes]
+    mapped = map_items(work, todo, cfg.executor, cfg.jobs, cfg.scheduler,
+                       memory_per_item=detection_bytes(cfg.camera),
+                       budget=budget_bytes(cfg.memory_gb))
+    with contextlib.closing(mapped):  # an interrupt stops the workers here, not at exit
+        for path, res in mapped:
+            if isinstance(res, Exception):  # a worker that died outright, not a bad image
+                status = LOST if isinstance(res, WorkerLost) else "failed"
+                res = ImageResult(Path(path).stem, error=f"{type(res).__name__}: {res}",
+                                  summary={"status": status})
+            elif archive is not None:
+                archive.store(res.name, dataclasses.asdict(res))
+            outcomes[path] = res
+            if bar is not None:
+                bar.step(res.name)
     results = [outcomes[path] for path in images]
     rows = [r for res in results for r in res.rows]
     io.write_csv(folder / "observations.csv",
@@ -200,6 +226,22 @@ def detect_to_folder(cfg, folder, progress=True):
                  ([res.name, *[res.summary.get(c, "") for c in SUMMARY_COLUMNS[1:]]]
                   for res in results))
     return results
+
+
+def _archived(archive, images):
+    """The archive's results of these images (path -> ImageResult)."""
+    if archive is None:
+        return {}
+    found = {}
+    for path in images:
+        record = archive.load(Path(path).stem)
+        if record is not None:
+            found[path] = ImageResult(**{f.name: record[f.name]
+                                         for f in dataclasses.fields(ImageResult)})
+    if found:
+        log.info("detection: %d of %d images resumed from %s", len(found), len(images),
+                 archive.folder)
+    return found
 
 
 def main(args):

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from pipeline import config, io
 from pipeline.errors import InputError, PipelineError
+from pipeline.limits import check_adjustment
 from pipeline.report.html import write_report
 from pipeline.workflow import stages
 from pipeline.workflow.compare import without_outliers
@@ -146,6 +147,7 @@ def _run(cfg, out_dir, force, summary, compare):
     summary.images, summary.observations = len(obs.image_names()), len(obs)
     log.info("%d observations in %d images%s", len(obs), summary.images,
              " (detection cached)" if measured.cached else "")
+    check_adjustment(len(obs), cfg.memory_gb)
     results = adjust_to_json(obs, reference, cfg.camera, cfg.adjustment)
     io.write_json(out_dir / "results.json", results)
     summary.sigma0_px = results["sigma0_px"]

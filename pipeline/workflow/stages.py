@@ -12,6 +12,7 @@ from pathlib import Path
 
 from pipeline import config, io
 from pipeline.errors import InputError
+from pipeline.workflow.archive import ImageArchive
 from pipeline.workflow.cache import StageCache, stage_key
 
 log = logging.getLogger(__name__)
@@ -54,9 +55,17 @@ def measure(cfg, out_dir, force=False):
     folder = None if force else cache.lookup("detect", key)
     cached = folder is not None
     if not cached:
-        folder = cache.begin("detect", key)
-        detect_command.detect_to_folder(cfg, folder)
-        cache.commit(folder)
+        folder = cache.resume("detect", key)
+        if force:
+            shutil.rmtree(folder / "images", ignore_errors=True)
+        results = detect_command.detect_to_folder(cfg, folder,
+                                                  archive=ImageArchive(folder / "images"))
+        lost = [r.name for r in results if r.summary.get("status") == detect_command.LOST]
+        if lost:  # not the images' fault: the next run retries them
+            log.warning("detection: %d images lost their worker (first %s); rerun to retry "
+                        "them", len(lost), lost[0])
+        else:
+            cache.commit(folder)
     else:
         log.info("detection: cached in %s", folder)
     shutil.copyfile(folder / "observations.csv", target)

@@ -20,20 +20,22 @@ def alias_bomb(levels=9, width=9, key="camera:\n  width_px: "):
 def test_alias_bomb_is_refused_in_bounded_time_and_memory(tmp_path):
     path = tmp_path / "bomb.yaml"
     path.write_text(alias_bomb(levels=12), encoding="utf-8")  # 9^12 values expanded
-    # A fresh process, so its peak memory is the loader's own, not the test runner's.
-    code = ("import resource, sys, time\n"
+    # A fresh process, so its peak memory is the loader's own: VmHWM belongs to the exec'd
+    # image (ru_maxrss would carry the forked test runner's peak).
+    code = ("import sys, time\n"
             "from pipeline import config\n"
             "t = time.perf_counter()\n"
             "try:\n    config.load(sys.argv[1])\n"
             "except Exception as exc:\n    print(type(exc).__name__, exc, sep='|')\n"
-            "print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n")
+            "hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM')][0]\n"
+            "print(time.perf_counter() - t, hwm.split()[1])\n")
     out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True,
                          text=True, timeout=120).stdout.splitlines()
     kind, message = out[0].split("|", 1)
     seconds, peak_kb = map(float, out[1].split())
     assert kind == "ConfigError" and "alias" in message
     assert len(message) < 300
-    assert seconds < 2.0 and peak_kb < 200 * 1024
+    assert seconds < 2.0 and peak_kb < 200 * 1024, (seconds, peak_kb)
 
 
 def test_shared_value_within_the_limit_is_reported_briefly(tmp_path):

@@ -4,6 +4,7 @@ import pytest
 
 from pipeline.errors import ConfigError
 from pipeline.parallel import map_items
+from tests.processes import descendants, running, wait_for
 
 
 def square_or_fail(x):
@@ -37,3 +38,58 @@ def test_dask_local_cluster():
 def test_dask_without_scheduler_is_a_config_error():
     with pytest.raises(ConfigError, match="scheduler address"):
         _collect(executor="dask")
+
+
+def nap(seconds):
+    import time
+
+    time.sleep(seconds)
+    return seconds
+
+
+# A parent that maps slow items over 2 worker processes, printing its workers' pids once
+# they run; killed with -9 it cannot clean up, so the workers must notice by themselves.
+PARENT = """
+import multiprocessing, sys, time
+from pipeline.parallel import map_items
+from tests.processes import descendants, running, wait_for
+from tests.test_parallel import nap
+if __name__ == "__main__":
+    items = map_items(nap, [60.0] * 6, jobs=2)
+    import threading
+    def report():
+        while len(multiprocessing.active_children()) < 2:
+            time.sleep(0.05)
+        time.sleep(0.5)
+        print(*[p.pid for p in multiprocessing.active_children()], flush=True)
+    threading.Thread(target=report, daemon=True).start()
+    for _ in items:
+        pass
+"""
+
+
+@pytest.mark.parametrize("signum", ["SIGKILL", "SIGTERM"])
+def test_workers_do_not_outlive_a_killed_parent(signum):
+    import os
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).parents[1]
+    proc = subprocess.Popen([sys.executable, "-c", PARENT], stdout=subprocess.PIPE, text=True,
+                            cwd=root)
+    try:
+        line = proc.stdout.readline()  # blocks until the workers run (or the parent dies)
+        workers = [int(p) for p in line.split()]
+        assert workers, "the parent reported no workers"
+        pids = descendants(proc.pid)  # the workers, the forkserver, the resource tracker
+        assert set(workers) <= set(pids) and len(pids) >= 3, (workers, pids)
+        os.kill(proc.pid, getattr(signal, signum))
+        proc.wait(timeout=120)
+        # The items sleep 60 s: gone well before that means they noticed, not finished.
+        assert wait_for(lambda: not any(running(p) for p in pids), timeout=20), \
+            [p for p in pids if running(p)]
+    finally:
+        if proc.poll() is None:
+            proc.kill()

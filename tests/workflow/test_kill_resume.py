@@ -8,11 +8,12 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 import yaml
+
+from tests.processes import descendants, running, wait_for
 
 ROOT = Path(__file__).parents[2]
 SAMPLE = ROOT / "sample_images"
@@ -41,42 +42,6 @@ def fisheye_run(config):
                           capture_output=True, text=True, timeout=DEADLINE_S)
 
 
-def wait_for(condition, timeout=DEADLINE_S, step=0.1):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        value = condition()
-        if value:
-            return value
-        time.sleep(step)
-    return condition()
-
-
-def descendants(pid):
-    """Every process below pid (workers, forkserver, resource tracker), from /proc."""
-    children = {}
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            except (OSError, IndexError, ValueError):
-                continue
-            children.setdefault(ppid, []).append(int(entry.name))
-    found, todo = [], [pid]
-    while todo:
-        for child in children.get(todo.pop(), []):
-            found.append(child)
-            todo.append(child)
-    return found
-
-
-def running(pid):
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"
-
-
 def archived(out):
     return list(out.glob(".cache/detect-*/images/*.json"))
 
@@ -100,7 +65,7 @@ def test_killed_run_leaves_nothing_and_resumes(tmp_path, uninterrupted, signum):
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         # Part way: some images measured, the rest still running in the workers.
-        assert wait_for(lambda: archived(out) or proc.poll() is not None)
+        assert wait_for(lambda: archived(out) or proc.poll() is not None, DEADLINE_S)
         assert proc.poll() is None, "the run finished before it could be killed"
         workers = descendants(proc.pid)
         assert len(workers) >= 2, workers  # forkserver, workers, resource tracker

@@ -71,11 +71,32 @@ def image_size(path):
         Image.MAX_IMAGE_PIXELS = guard
 
 
-def check_adjustment(n_observations, memory_gb=0.0):
+def estimated_rows(path, sample_bytes=1 << 16):
+    """Rows of a CSV file estimated from its size and the mean row length of its start: the
+    adjustment's size is known before the file is read."""
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as handle:
+            head = handle.read(sample_bytes)
+    except OSError:
+        return 0  # the reader reports it
+    rows = head.count(b"\n")
+    if size <= len(head) or rows < 2:
+        return max(rows - 1, 0)
+    return int(size / (len(head) / rows)) - 1
+
+
+def check_observation_file(path, memory_gb=0.0):
+    """check_adjustment on observations.csv's estimated rows, before it is read."""
+    check_adjustment(estimated_rows(path), memory_gb, f" (estimated from {Path(path).name})")
+
+
+def check_adjustment(n_observations, memory_gb=0.0, source=""):
     budget = budget_bytes(memory_gb)
     need = ADJUST_BYTES_PER_OBSERVATION * n_observations + WORKER_BASE_BYTES
     if budget is not None and need > budget:
-        _refuse(f"an adjustment of {n_observations} observations", need, budget,
+        _refuse(f"an adjustment of {n_observations} observations{source}", need, budget,
                 "raise memory_gb if the machine has it, or thin observations.csv")
 
 

@@ -115,3 +115,12 @@ def test_a_view_too_large_for_the_budget_is_refused(tmp_path):
     proc, seconds = fisheye("rectify", str(results), str(image), "--view", "perspective",
                             "--size", "30000", "30000", "--memory-gb", "4")
     _refused(proc, seconds, "30000 x 30000", "--size")
+
+
+def test_observation_rows_are_estimated_before_reading(tmp_path):
+    path = tmp_path / "observations.csv"
+    rows = [f"img_{i % 7},{i},{1000 + i * 0.123:.3f},{500 + i * 0.456:.3f}" for i in range(20000)]
+    path.write_text("image,id,u,v\n" + "\n".join(rows) + "\n", encoding="utf-8")
+    assert abs(limits.estimated_rows(path) - 20000) < 2000  # rows lengthen with the ids
+    with pytest.raises(InputError, match=r"observations \(estimated from observations.csv\)"):
+        limits.check_observation_file(path, memory_gb=0.1)

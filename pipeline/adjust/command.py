@@ -10,7 +10,7 @@ from pathlib import Path
 from pipeline import config, io
 from pipeline.adjust.engine import adjust
 from pipeline.errors import ConfigError
-from pipeline.limits import check_adjustment
+from pipeline.limits import check_adjustment, check_observation_file
 
 log = logging.getLogger(__name__)
 
@@ -25,6 +25,7 @@ def _input(cfg, key):
 def main(args):
     cfg = config.load(args.config)
     out_dir = Path(args.out) if args.out else Path(cfg.output.dir)
+    check_observation_file(_input(cfg, "observations"), cfg.memory_gb)  # before reading it
     observations = io.read_observations(_input(cfg, "observations"))
     reference = io.read_reference(_input(cfg, "reference"))
     out_dir.mkdir(parents=True, exist_ok=True)

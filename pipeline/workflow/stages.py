@@ -12,6 +12,7 @@ from pathlib import Path
 
 from pipeline import config, io
 from pipeline.errors import InputError
+from pipeline.limits import check_observation_file
 from pipeline.workflow.archive import ImageArchive
 from pipeline.workflow.cache import StageCache, stage_key
 
@@ -39,6 +40,7 @@ def measure(cfg, out_dir, force=False):
     out_dir = Path(out_dir)
     target = out_dir / "observations.csv"
     if cfg.input.observations and not cfg.input.images:
+        check_observation_file(cfg.input.observations, cfg.memory_gb)  # before reading it
         observations = io.read_observations(cfg.input.observations)
         if Path(cfg.input.observations).resolve() != target.resolve():
             shutil.copyfile(cfg.input.observations, target)

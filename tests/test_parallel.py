@@ -4,7 +4,7 @@ import pytest
 
 from pipeline.errors import ConfigError
 from pipeline.parallel import map_items
-from tests.processes import descendants, running, wait_for
+from bench.processes import descendants, running, wait_for
 
 
 def square_or_fail(x):
@@ -52,7 +52,7 @@ def nap(seconds):
 PARENT = """
 import multiprocessing, sys, time
 from pipeline.parallel import map_items
-from tests.processes import descendants, running, wait_for
+from bench.processes import descendants, running, wait_for
 from tests.test_parallel import nap
 if __name__ == "__main__":
     items = map_items(nap, [60.0] * 6, jobs=2)

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from tests.processes import descendants, running, wait_for
+from bench.processes import descendants, running, wait_for
 
 ROOT = Path(__file__).parents[2]
 SAMPLE = ROOT / "sample_images"

@@ -1,4 +1,4 @@
-"""Process-tree helpers for the tests that kill runs (Linux /proc)."""
+"""Process-tree helpers (Linux /proc) for the benchmarks and tests that kill runs."""
 
 import time
 from pathlib import Path
@@ -40,3 +40,16 @@ def wait_for(condition, timeout, step=0.1):
             return value
         time.sleep(step)
     return condition()
+
+
+def tree_rss_bytes(pid):
+    """Resident memory of pid and its descendants now (shared pages counted in each)."""
+    total = 0
+    for p in [pid, *descendants(pid)]:
+        try:
+            for line in Path(f"/proc/{p}/status").read_text().splitlines():
+                if line.startswith("VmRSS:"):
+                    total += int(line.split()[1]) * 1024
+        except (OSError, ValueError, IndexError):
+            continue
+    return total

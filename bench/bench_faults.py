@@ -288,7 +288,7 @@ def estimates_against_peaks(tmp):
     import cv2
 
     from pipeline import limits
-    from pipeline.adjust.simulate import (
+    from tests.blocks import (
         TRUTH_PARAMS,
         box_points,
         hall_block,

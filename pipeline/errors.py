@@ -1,4 +1,4 @@
-"""Exception hierarchy; the CLI maps each class to an exit status (SPEC section 5)."""
+"""Exception hierarchy; the CLI maps each class to an exit status (README, Command line)."""
 
 import reprlib
 
@@ -27,12 +27,6 @@ class ConfigError(PipelineError):
 
 class InputError(PipelineError):
     """A file, image or measurement cannot be used as given (exit 2)."""
-
-    exit_code = 2
-
-
-class NotImplementedYet(PipelineError):
-    """A registered subcommand whose stage has not been built (exit 2)."""
 
     exit_code = 2
 

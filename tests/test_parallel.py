@@ -2,9 +2,9 @@
 
 import pytest
 
+from bench.processes import descendants, running, wait_for
 from pipeline.errors import ConfigError
 from pipeline.parallel import map_items
-from bench.processes import descendants, running, wait_for
 
 
 def square_or_fail(x):

@@ -7,7 +7,7 @@ the calibrated field; the reported fit_rms_px and fit_max_px are the pixel diffe
 the OpenCV model and ours there. Where the field reaches 90 deg, or the fit misses by more
 than a tolerance, the export is refused with the angle up to which the model does hold.
 
-Frames: OpenCV's camera looks along +z with y down, ours along -z with y up (SPEC section 1),
+Frames: OpenCV's camera looks along +z with y down, ours along -z with y up (docs/conventions.md),
 so (x, y, z)_opencv = (x, -y, -z). Pixels: OpenCV's origin is the centre of the top-left pixel,
 as ours; COLMAP's is that pixel's top-left corner (+0.5 px).
 """
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from pipeline.camera import incidence_angle, object_to_camera
+from pipeline.camera import image_mm_to_pixel, incidence_angle, object_to_camera
 from pipeline.errors import PipelineError
 
 MODELS = ("opencv-fisheye", "opencv-rational")
@@ -114,9 +114,9 @@ class OpenCVFit:
 
 def _start(camera):
     f = camera.params[0] / camera.pixel_size_mm
-    cx = (camera.width_px - 1) / 2 + camera.params[1] / camera.pixel_size_mm
-    cy = (camera.height_px - 1) / 2 - camera.params[2] / camera.pixel_size_mm
-    return f, cx, cy
+    cx, cy = image_mm_to_pixel(camera.params[1:3], camera.width_px, camera.height_px,
+                               camera.pixel_size_mm)
+    return f, float(cx), float(cy)
 
 
 def _unpack(x):

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from pipeline.adjust import adjust
-from pipeline.adjust.simulate import room_block
 from pipeline.config import AdjustmentConfig
 from pipeline.errors import InputError
+from tests.blocks import room_block
 
 
 def test_points_off_the_sensor_are_left_out_with_a_warning():

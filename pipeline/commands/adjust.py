@@ -1,14 +1,14 @@
 """`fisheye adjust CONFIG [--out DIR]`: input.observations + input.reference -> results.json.
 
-results.json (SPEC section 4) is written atomically beside config.effective.yaml, and only
+results.json (docs/conventions.md) is written atomically beside config.effective.yaml, and only
 for a converged adjustment: a stale one from an earlier run is removed first.
 """
 
 import logging
 from pathlib import Path
 
-from pipeline import config, io
-from pipeline.adjust.engine import adjust
+from pipeline import config, io, results
+from pipeline.commands import config_arguments
 from pipeline.errors import ConfigError
 from pipeline.limits import check_adjustment, check_observation_file
 
@@ -22,7 +22,13 @@ def _input(cfg, key):
     return path
 
 
+def add_arguments(parser):
+    config_arguments(parser)
+
+
 def main(args):
+    from pipeline.adjust.engine import adjust
+
     cfg = config.load(args.config)
     out_dir = Path(args.out) if args.out else Path(cfg.output.dir)
     check_observation_file(_input(cfg, "observations"), cfg.memory_gb)  # before reading it
@@ -32,7 +38,7 @@ def main(args):
     (out_dir / "results.json").unlink(missing_ok=True)
     check_adjustment(len(observations), cfg.memory_gb)
     result = adjust(observations, reference, cfg.camera, cfg.adjustment)
-    io.write_json(out_dir / "results.json", result.to_json())
+    results.write(out_dir / "results.json", result.results())
     config.dump(cfg, out_dir / "config.effective.yaml")
     print(f"adjust: {cfg.adjustment.mode} {cfg.camera.model}, sigma0 {result.sigma0_px:.4f} px, "
           f"{len(result.outliers)} outliers removed, {len(result.warnings)} warnings -> "

@@ -10,117 +10,29 @@ anywhere in the case's folder, and stale calibration outputs.
 
 import shutil
 import signal
-import subprocess
-import sys
 import tempfile
-import threading
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-from bench.processes import descendants, running, tree_rss_bytes, wait_for
+from bench.faults_harness import (
+    SAMPLE,
+    fisheye,
+    image_config,
+    left_text,
+    observation_config,
+    row,
+    stale,
+    table,
+    write_yaml,
+)
+from bench.faults_limits import estimates_against_peaks, largest_within
 
 ROOT = Path(__file__).parents[1]
-SAMPLE = ROOT / "sample_images"
 DOC = ROOT / "docs" / "robustness.md"
 BEGIN, END = "<!-- bench_faults: begin (generated) -->", "<!-- bench_faults: end -->"
-CAMERA = {"width_px": 3000, "height_px": 2000, "pixel_size_mm": 0.012}
-CALIBRATION = ("results.json", "report.html", "comparison.csv", "comparison.md", "compare",
-               "camera.json")
-
-
-@dataclass
-class Outcome:
-    code: int
-    stderr: str
-    stdout: str
-    seconds: float
-    peak_mb: float
-    processes: int       # most processes in the tree at once
-    left_running: int    # of them, still running 20 s after the command ended
-
-
-def fisheye(args, cwd=ROOT, kill_when=None, signum=signal.SIGTERM):
-    """Run `python -m pipeline ARGS` and watch its process tree; with kill_when, send signum
-    once kill_when() is true."""
-    start = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "pipeline", *map(str, args)], cwd=cwd,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    seen, peak, most, done = set(), 0, 0, threading.Event()
-
-    def watch():
-        nonlocal peak, most
-        while not done.is_set():
-            tree = descendants(proc.pid)
-            seen.update(tree)
-            most = max(most, len(tree) + 1)
-            peak = max(peak, tree_rss_bytes(proc.pid))
-            time.sleep(0.05)
-
-    watcher = threading.Thread(target=watch, daemon=True)
-    watcher.start()
-    if kill_when is not None:
-        wait_for(lambda: kill_when() or proc.poll() is not None, timeout=600)
-        if proc.poll() is None:
-            proc.send_signal(signum)
-    out, err = proc.communicate(timeout=1800)
-    seconds = time.perf_counter() - start
-    done.set()
-    watcher.join()
-    wait_for(lambda: not any(running(p) for p in seen), timeout=20)
-    left = sum(running(p) for p in seen)
-    return Outcome(proc.returncode, err, out, seconds, peak / 2**20, most, left)
-
-
-def write_yaml(path, data):
-    path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
-    return path
-
-
-def observation_config(folder, out, **top):
-    data = {"camera": dict(CAMERA),
-            "input": {"observations": str(SAMPLE / "truth" / "observations.csv"),
-                      "reference": str(SAMPLE / "reference.csv")},
-            "adjustment": {"parameters": ["c", "x0", "y0", "A1", "A2"]},
-            "report": {"compare": False, "overlays": False},
-            "compare": {"models": ["equisolid"], "adjustments": ["resection"]},
-            "output": {"dir": str(out)}}
-    for key, value in top.items():
-        if isinstance(value, dict):
-            data.setdefault(key, {}).update(value)
-        else:
-            data[key] = value
-    return write_yaml(folder / f"{out.name}.yaml", data)
-
-
-def image_config(folder, out, images=SAMPLE / "images", **top):
-    data = {"camera": dict(CAMERA), "targets": {"dot_diameter_m": 0.03},
-            "input": {"images": str(images), "reference": str(SAMPLE / "reference.csv")},
-            "report": {"compare": False, "overlays": False}, "jobs": 2,
-            "output": {"dir": str(out)}, **top}
-    return write_yaml(folder / f"{out.name}.yaml", data)
-
-
-def temp_files(folder):
-    return sum(".tmp-" in p.name for p in Path(folder).rglob("*"))
-
-
-def stale(out):
-    return [n for n in CALIBRATION if (Path(out) / n).exists()]
-
-
-def left_text(outcome, folder, extra=""):
-    parts = [f"{outcome.left_running} processes", f"{temp_files(folder)} temp files"]
-    return ", ".join(parts + ([extra] if extra else []))
-
-
-def row(case, command, outcome, left):
-    message = (outcome.stderr.strip().splitlines() or ["-"])[-1].replace("|", "/")
-    return [case, f"`{command}`", str(outcome.code), message, f"{outcome.seconds:.1f}",
-            f"{outcome.peak_mb:.0f}", left]
 
 
 def case_alias_bomb(tmp):
@@ -258,100 +170,6 @@ def case_limits(tmp):
     rows.append(row("8 a stray 20000 x 20000 px image among 2 good ones", "fisheye detect",
                     outcome, left_text(outcome, tmp / "stray_out", "the 2 good images "
                                        "measured" if outcome.code == 0 else "")))
-    return rows
-
-
-def table(rows, header=("case", "command", "exit", "message (last stderr line)", "seconds",
-                         "peak MB", "left behind")):
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    return "\n".join(lines + ["| " + " | ".join(map(str, r)) + " |" for r in rows])
-
-
-def _write_block(folder, block, name):
-    from pipeline import io
-
-    io.write_observations(folder / f"{name}_obs.csv", block.observations)
-    io.write_reference(folder / f"{name}_ref.csv", block.reference)
-    camera = block.camera
-    data = {"camera": {"width_px": camera.width_px, "height_px": camera.height_px,
-                       "pixel_size_mm": camera.pixel_size_mm, "model": camera.model},
-            "input": {"observations": str(folder / f"{name}_obs.csv"),
-                      "reference": str(folder / f"{name}_ref.csv")},
-            "adjustment": {"mode": "resection" if len(block.image_names) == 1 else "bundle",
-                           "outlier_rejection": False},
-            "output": {"dir": str(folder / name)}}
-    return write_yaml(folder / f"{name}.yaml", data), len(block.observations)
-
-
-def estimates_against_peaks(tmp):
-    """Each estimate of pipeline/limits.py beside the measured peak of the same work."""
-    import cv2
-
-    from pipeline import limits
-    from tests.blocks import (
-        TRUTH_PARAMS,
-        box_points,
-        hall_block,
-        make_block,
-        room_block,
-        room_exteriors,
-    )
-
-    base = limits.WORKER_BASE_BYTES
-    rows = []
-    for scale in (1, 2):
-        folder = tmp / f"detect_x{scale}"
-        (folder / "images").mkdir(parents=True)
-        image = cv2.imread(str(SAMPLE / "images" / "img_03.jpg"))
-        if scale != 1:
-            image = cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_CUBIC)
-        cv2.imwrite(str(folder / "images" / "img_03.png"), image)
-        height, width = image.shape[:2]
-        camera = {"width_px": width, "height_px": height, "pixel_size_mm": 0.012 / scale}
-        config = image_config(folder, folder / "out", images=folder / "images", jobs=1,
-                              camera=camera, targets={"dot_diameter_m": 0.03})
-        outcome = fisheye(["detect", config])
-        need = limits.DETECT_BYTES_PER_PX * width * height + base
-        rows.append([f"detect one {width} x {height} px image", need / 2**20,
-                     outcome.peak_mb, outcome.seconds, outcome.code])
-    rng = np.random.default_rng(1)
-    room = room_block(rng)
-    one = make_block(rng, box_points(rng, 100_000, (4.0, 5.0, 3.0)), room_exteriors()[:1],
-                     TRUTH_PARAMS, room.camera, 0.1, min_rays=1)
-    for name, block in (("resection", one), ("bundle", hall_block(rng))):
-        config, n = _write_block(tmp, block, name)
-        outcome = fisheye(["adjust", config])
-        need = limits.ADJUST_BYTES_PER_OBSERVATION * n + base
-        rows.append([f"{name} of {n} observations ({len(block.image_names)} images)",
-                     need / 2**20, outcome.peak_mb, outcome.seconds, outcome.code])
-    from tests.use.scenes import write_results
-    from tests.use.test_export import NARROW
-
-    results = write_results(tmp / "narrow.json", NARROW)
-    image = tmp / "narrow.png"
-    cv2.imwrite(str(image), np.full((NARROW.height_px, NARROW.width_px, 3), 128, np.uint8))
-    side = 6000
-    outcome = fisheye(["rectify", results, image, "--view", "perspective", "--size", side, side,
-                       "--out", tmp / "views"])
-    need = limits.RECTIFY_BYTES_PER_PX * side * side + base
-    rows.append([f"rectify a {side} x {side} px view", need / 2**20, outcome.peak_mb,
-                 outcome.seconds, outcome.code])
-    return [[what, f"{need:.0f}", f"{peak:.0f}", f"{seconds:.1f}", code]
-            for what, need, peak, seconds, code in rows]
-
-
-def largest_within(budgets_gb=(4, 16)):
-    """What fits a budget by the estimates of pipeline/limits.py."""
-    from pipeline import limits
-
-    rows = []
-    for gb in budgets_gb:
-        free = gb * 2**30 - limits.WORKER_BASE_BYTES
-        image_px = free / limits.DETECT_BYTES_PER_PX
-        view_px = free / limits.RECTIFY_BYTES_PER_PX
-        rows.append([f"{gb} GB", f"{image_px / 1e6:.0f} Mpx ({image_px ** 0.5:.0f} px square)",
-                     f"{free / limits.ADJUST_BYTES_PER_OBSERVATION:,.0f}",
-                     f"{min(view_px ** 0.5, 30000):.0f} px square"])
     return rows
 
 

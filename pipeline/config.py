@@ -19,6 +19,7 @@ import yaml
 
 from pipeline.camera import MODEL_NAMES, PARAM_NAMES
 from pipeline.errors import ConfigError, short_repr
+from pipeline.io import atomic_write
 
 
 def option(default, help="", *, choices=None, min=None, max=None, path=False, unit=""):
@@ -318,4 +319,5 @@ def to_dict(config):
 
 def dump(config, path):
     """Write the effective config as YAML (paths absolute, every default spelt out)."""
-    Path(path).write_text(yaml.safe_dump(to_dict(config), sort_keys=False), encoding="utf-8")
+    text = yaml.safe_dump(to_dict(config), sort_keys=False)
+    atomic_write(path, lambda handle: handle.write(text))

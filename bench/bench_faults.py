@@ -32,6 +32,8 @@ from bench.faults_limits import estimates_against_peaks, largest_within
 
 ROOT = Path(__file__).parents[1]
 DOC = ROOT / "docs" / "robustness.md"
+README = ROOT / "README.md"
+LIMITS_COLUMNS = ("budget", "image to detect", "observations", "rectified view")
 BEGIN, END = "<!-- bench_faults: begin (generated) -->", "<!-- bench_faults: end -->"
 
 
@@ -188,11 +190,12 @@ def run_cases():
     return rows
 
 
-def update_doc(text):
-    doc = DOC.read_text(encoding="utf-8")
-    head, rest = doc.split(BEGIN, 1)
-    tail = rest.split(END, 1)[1]
-    DOC.write_text(f"{head}{BEGIN}\n{text}\n{END}{tail}", encoding="utf-8")
+def update_block(path, text, begin=BEGIN, end=END):
+    """Replace the generated block between the markers of a markdown file."""
+    doc = path.read_text(encoding="utf-8")
+    head, rest = doc.split(begin, 1)
+    tail = rest.split(end, 1)[1]
+    path.write_text(f"{head}{begin}\n{text}\n{end}{tail}", encoding="utf-8")
 
 
 def main():
@@ -203,12 +206,13 @@ def main():
     text += ("\n\nEstimates (pipeline/limits.py) against the measured peak of the same work:"
              "\n\n" + table(peaks, ("work", "estimate MB", "peak MB", "seconds", "exit")))
     text += ("\n\nThe largest work within a budget (`memory_gb`), by those estimates; one "
-             "detection worker:\n\n" + table(largest_within(), (
-                 "budget", "image to detect", "observations", "rectified view")))
+             "detection worker:\n\n" + table(largest_within(), LIMITS_COLUMNS))
     text += (f"\n\n_{time.perf_counter() - start:.0f} s on {_machine()}; memory budget by "
              "default half the available memory; peak MB sums the resident memory of the "
              "process tree._")
-    update_doc(text)
+    update_block(DOC, text)
+    update_block(README, table(largest_within(), LIMITS_COLUMNS),
+                 "<!-- limits: begin (generated) -->", "<!-- limits: end -->")
     return "## Faults and hostile inputs (docs/robustness.md)\n\n" + text
 
 

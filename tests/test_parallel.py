@@ -93,3 +93,29 @@ def test_workers_do_not_outlive_a_killed_parent(signum):
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def die_on_3(x):
+    import os
+
+    if x == 3:
+        os._exit(1)  # the worker process dies: not the item's own exception
+    return x * x
+
+
+@pytest.mark.slow  # a LocalCluster and a worker restart: about 30 s on a loaded machine
+def test_a_lost_dask_worker_is_reported_as_lost_not_as_the_items_result():
+    distributed = pytest.importorskip("distributed")
+    import dask
+
+    from pipeline.parallel import WorkerLost
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
+            distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                     dashboard_address=None) as cluster:
+        lost = dict(map_items(die_on_3, [3], executor="dask",
+                              scheduler=cluster.scheduler_address))
+        after = dict(map_items(die_on_3, [1, 2], executor="dask",
+                               scheduler=cluster.scheduler_address))
+    assert isinstance(lost[3], WorkerLost) and "KilledWorker" in str(lost[3])
+    assert after == {1: 1, 2: 4}  # the cluster goes on (its nanny restarted the worker)

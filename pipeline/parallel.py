@@ -77,13 +77,22 @@ def process_context():
 
 
 def _parent_alive(pid):
+    """False once pid has died, also while it is a zombie that its own parent has not reaped
+    yet (a supervisor reading the run's output): os.kill still succeeds on a zombie, and
+    waiting for the reaping would deadlock when that supervisor waits for the end of the
+    output pipes, which the workers hold open."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
-        return True
-    return True
+        pass
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as handle:
+            state = handle.read().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return True  # no /proc: kill(0) is all we know
+    return state not in ("Z", "X")
 
 
 def _watch_parent(pid):

@@ -86,7 +86,9 @@ def test_workers_do_not_outlive_a_killed_parent(signum):
         pids = descendants(proc.pid)  # the workers, the forkserver, the resource tracker
         assert set(workers) <= set(pids) and len(pids) >= 3, (workers, pids)
         os.kill(proc.pid, getattr(signal, signum))
-        proc.wait(timeout=120)
+        # Read to the end of the output before reaping, as a supervisor does: the killed
+        # parent stays a zombie meanwhile, and the workers hold its output pipe open.
+        proc.communicate(timeout=60)
         # The items sleep 60 s: gone well before that means they noticed, not finished.
         assert wait_for(lambda: not any(running(p) for p in pids), timeout=20), \
             [p for p in pids if running(p)]

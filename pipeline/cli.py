@@ -23,8 +23,10 @@ COMMANDS = {
     "compare": "every model x parameter set (paper Tables 1, 3, 4)",
     "synth": "render a synthetic calibration block with its truth",
     "rectify": "perspective / panoramic views",
-    "export": "opencv-fisheye, opencv, colmap, json",
+    "export": "opencv-fisheye, opencv, colmap, json, ds, eucm (Kalibr camchain)",
     "targets": "printable target sheets (PDF, PNG)",
+    "uncertainty": "projection uncertainty map",
+    "diff": "difference of two calibrations",
 }
 
 

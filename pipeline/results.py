@@ -126,7 +126,8 @@ class ResidualTable:
 
 
 # Keys of results.json in the order they are written. Optional: max_incidence_deg (the
-# calibrated field; exports fall back to the adjusted points without it) and check_points.
+# calibrated field; exports fall back to the adjusted points without it), check_points and
+# eccentricity (the corrections applied, pipeline.adjust.eccentricity).
 SCALARS = ("model", "mode", "interior_mode", "converged", "iterations", "sigma0_px",
            "n_observations", "n_unknowns", "redundancy")
 TAIL = ("datum", "residuals", "n_image_points", "max_incidence_deg", "sigma_px_apriori",
@@ -161,6 +162,10 @@ class Results:
     variance_factor: float
     warnings: tuple
     check_points: dict | None = None
+    eccentricity: dict | None = None  # {"rms_px", "max_px", "n", ...} of the corrections
+    # The covariance fisheye uncertainty needs (pipeline/adjust/covariance_json.py,
+    # docs/uncertainty.md); None in a results.json written before it existed.
+    covariance: dict | None = None
     residual_table: ResidualTable | None = field(default=None, compare=False, repr=False)
 
     def to_json(self):
@@ -182,6 +187,10 @@ class Results:
         out["residuals"], out["warnings"] = dict(self.residuals), list(self.warnings)
         if self.check_points is not None:
             out["check_points"] = self.check_points
+        if self.eccentricity is not None:
+            out["eccentricity"] = self.eccentricity
+        if self.covariance is not None:
+            out["covariance"] = self.covariance
         return out
 
     @classmethod
@@ -209,6 +218,8 @@ class Results:
             camera=Sensor.from_json(_mapping(data, "camera", where), f"{where}: camera"),
             parameters_estimated=tuple(_list(data, "parameters_estimated", where)),
             check_points=data.get("check_points"),  # optional: only with check points
+            eccentricity=data.get("eccentricity"),  # optional: only when corrected
+            covariance=data.get("covariance"),  # optional: checked where it is used
         )
 
     # -- array views for the stages that compute with the results --

@@ -27,7 +27,7 @@ def add_arguments(parser):
 
 
 def main(args):
-    from pipeline.adjust.engine import adjust
+    from pipeline.adjust.eccentricity import adjust_block, with_eccentricity
 
     cfg = config.load(args.config)
     out_dir = Path(args.out) if args.out else Path(cfg.output.dir)
@@ -37,10 +37,13 @@ def main(args):
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "results.json").unlink(missing_ok=True)
     check_adjustment(len(observations), cfg.memory_gb)
-    result = adjust(observations, reference, cfg.camera, cfg.adjustment)
-    results.write(out_dir / "results.json", result.results())
+    result, correction, _ = adjust_block(observations, reference, cfg.camera, cfg.adjustment,
+                                         cfg.targets)
+    results.write(out_dir / "results.json", with_eccentricity(result, correction))
     config.dump(cfg, out_dir / "config.effective.yaml")
+    ecc = "" if correction is None else \
+        f", eccentricity RMS {correction.to_json()['rms_px']:.4f} px corrected"
     print(f"adjust: {cfg.adjustment.mode} {cfg.camera.model}, sigma0 {result.sigma0_px:.4f} px, "
-          f"{len(result.outliers)} outliers removed, {len(result.warnings)} warnings -> "
+          f"{len(result.outliers)} outliers removed, {len(result.warnings)} warnings{ecc} -> "
           f"{out_dir / 'results.json'}")
     return 0

@@ -39,6 +39,7 @@ ADJUSTMENTS = {  # name: (mode, interior)
 class CompareOutcome:
     rows: list            # comparison.csv rows as dicts (docs/conventions.md)
     results: dict         # {(adjustment, model, parameter_set): Results} of converged runs
+    diff_maps: dict = dataclasses.field(default_factory=dict)  # same keys: DiffMap from the best
 
 
 def _row(adjustment, model, pset, results):

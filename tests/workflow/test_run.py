@@ -61,6 +61,25 @@ def test_run_writes_every_output(sample_run):
     assert SPEC_KEYS <= set(results)
     assert results["converged"] and len(results["images"]) == 10
     assert "report.html" in proc.stdout and "Spatial resection" in proc.stdout
+    # targets.eccentricity: auto (the default) corrected every observation of the bundle.
+    ecc = results["eccentricity"]
+    assert ecc["n"] >= 0.95 * results["n_image_points"] and 0.005 < ecc["rms_px"] < ecc["max_px"]
+    assert "eccentricity correction" in (out / "report.html").read_text(encoding="utf-8")
+
+
+def test_comparison_and_report_carry_projection_differences(sample_run):
+    # Before the rerun test below, which rewrites report.html without the comparison.
+    out = sample_run[0]
+    rows = comparison(out)
+    best = {r["diff_to"] for r in rows.values() if r["diff_to"]}
+    assert best, "no projection difference in comparison.csv"
+    for row in rows.values():
+        if row["diff_to"] and row["model"] == row["diff_to"]:
+            assert float(row["diff_rms_px"]) == 0.0
+        elif row["diff_to"]:
+            assert float(row["diff_max_px"]) >= float(row["diff_rms_px"]) > 0.0
+    text = (out / "report.html").read_text(encoding="utf-8")
+    assert "Projection uncertainty" in text and "Projection difference" in text
 
 
 def test_paper_pattern_of_the_model_comparison(sample_run):
@@ -143,3 +162,4 @@ def test_failed_adjustment_writes_no_results(tmp_path):
     assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
     assert not (out / "results.json").exists()
     assert (out / "observations.csv").exists()
+

@@ -107,7 +107,10 @@ def left_text(outcome, folder, extra=""):
 
 
 def row(case, command, outcome, left):
-    message = (outcome.stderr.strip().splitlines() or ["-"])[-1].replace("|", "/")
+    # The last line of our own (indented lines are a warning's source excerpt); a warning of
+    # the resource tracker, which cleans up after a parent killed outright, without its path.
+    lines = [line for line in outcome.stderr.strip().splitlines() if not line[:1].isspace()]
+    message = (lines or ["-"])[-1].split("UserWarning: ")[-1].replace("|", "/")
     return [case, f"`{command}`", str(outcome.code), message, f"{outcome.seconds:.1f}",
             f"{outcome.peak_mb:.0f}", left]
 

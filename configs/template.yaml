@@ -59,6 +59,6 @@ compare:
   resection_image: ""  # image for the spatial resection (default: the first)
 
 jobs: 0  # detection processes (0: one per core); capped at the usable cores and at the memory one image needs within memory_gb
-memory_gb: 0.0  # memory the run may use (0: what is available at its start); larger work is refused with its estimate [GB]
+memory_gb: 0.0  # memory the run may use (0: half of what is available at its start); larger work is refused with its estimate [GB]
 executor: local  # where detection runs: local processes or a Dask cluster; one of: local, dask
 scheduler: ""  # Dask scheduler address (executor: dask), e.g. tcp://host:8786

@@ -131,8 +131,8 @@ class RunConfig:
     compare: CompareConfig = field(default_factory=CompareConfig)
     jobs: int = option(0, "detection processes (0: one per core); capped at the usable cores "
                        "and at the memory one image needs within memory_gb", min=0)
-    memory_gb: float = option(0.0, "memory the run may use (0: what is available at its "
-                              "start); larger work is refused with its estimate", min=0.0,
+    memory_gb: float = option(0.0, "memory the run may use (0: half of what is available at "
+                              "its start); larger work is refused with its estimate", min=0.0,
                               unit="GB")
     executor: str = option("local", "where detection runs: local processes or a Dask cluster",
                            choices=("local", "dask"))

@@ -3,8 +3,9 @@ the estimate and the key to change, when it would not fit (docs/robustness.md).
 
 The estimates are peak bytes per unit of input, measured by `python -m bench faults` (which
 checks each against a measured peak): detection per image pixel, a rectified view per output
-pixel, an adjustment per observation. The budget is config key `memory_gb` (0: the memory
-available when the run starts).
+pixel, an adjustment per observation. The budget is config key `memory_gb` (rectify:
+--memory-gb); 0 means half the memory available when the stage starts, leaving the rest to
+the system and to whatever else runs.
 """
 
 from pathlib import Path
@@ -18,16 +19,21 @@ ADJUST_BYTES_PER_OBSERVATION = 5000  # Jacobian blocks, residual tables, results
 GB = 2**30
 
 
+AVAILABLE_SHARE = 0.5
+
+
 def budget_bytes(memory_gb=0.0):
-    """The memory a stage may use: memory_gb, else what is available (None: unknown)."""
+    """The memory a stage may use: memory_gb, else a share of what is available (None:
+    unknown, no limit)."""
     if memory_gb:
         return memory_gb * GB
-    return available_memory()
+    available = available_memory()
+    return None if available is None else AVAILABLE_SHARE * available
 
 
 def _refuse(what, need, budget, change):
     raise InputError(f"{what} needs about {need / GB:.1f} GB, more than the "
-                     f"{budget / GB:.1f} GB available to it; {change}")
+                     f"{budget / GB:.1f} GB it may use; {change}")
 
 
 def detection_bytes(camera_cfg):

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from pipeline.detect.ellipse import disc_inside
+
 
 @dataclass(frozen=True)
 class Candidate:
@@ -30,31 +32,44 @@ class Rejected:
     diameter_px: float = float("nan")
 
 
-def signal(image, polarity):
-    """Image with the targets bright: itself for bright discs, inverted for dark dots."""
-    return image if polarity == "bright" else 1.0 - image
+def polarity_sign(polarity):
+    """+1 for bright discs, -1 for dark dots: the sign of a target's contrast."""
+    return 1.0 if polarity == "bright" else -1.0
 
 
-def binary(sig, window_px, ratio):
-    """Pixels brighter than `ratio` x their local box mean (uint8 0/1)."""
+def _small_mean(image, window_px):
+    """Box mean over `window_px` at 1/4 scale (as good for a threshold and 16x cheaper)."""
     k = int(window_px) | 1
-    # The local mean on a 4x smaller image is as good for a threshold and 16x cheaper.
-    small = cv2.resize(sig, (max(sig.shape[1] // 4, 1), max(sig.shape[0] // 4, 1)),
+    small = cv2.resize(image, (max(image.shape[1] // 4, 1), max(image.shape[0] // 4, 1)),
                        interpolation=cv2.INTER_AREA)
-    mean_small = cv2.blur(small, (max(k // 4, 3) | 1,) * 2, borderType=cv2.BORDER_REFLECT)
-    threshold = cv2.resize(ratio * mean_small + 0.01, (sig.shape[1], sig.shape[0]),
+    return cv2.blur(small, (max(k // 4, 3) | 1,) * 2, borderType=cv2.BORDER_REFLECT)
+
+
+def binary(image, window_px, ratio, polarity, floor=0.01):
+    """Target pixels (uint8 0/1) by a ratio test on the image itself: brighter than `ratio` x
+    the local mean (bright discs), or darker than the local mean / `ratio` (dark dots), with
+    a margin `floor` (linear units) against noise in the dark. Both tests are invariant to
+    the illumination, which scales pixel and mean alike."""
+    mean = _small_mean(image, window_px)
+    bright = polarity == "bright"
+    threshold = ratio * mean + floor if bright else mean / ratio - floor
+    threshold = cv2.resize(threshold, (image.shape[1], image.shape[0]),
                            interpolation=cv2.INTER_LINEAR)
-    return cv2.compare(sig, threshold, cv2.CMP_GT) // 255
+    return cv2.compare(image, threshold, cv2.CMP_GT if bright else cv2.CMP_LT) // 255
 
 
-def components(mask, min_area, max_area, min_fill=0.35):
+def components(mask, min_area, max_area, min_fill=0.35, lit=None):
     """Candidates from a binary mask, filtered by area and bounding-box fill; also rejections
-    of components that are target-sized but the wrong shape."""
+    of components that are target-sized but the wrong shape. Components outside the
+    LitRegion `lit` (sensor noise around a fisheye's image circle) are dropped unrecorded,
+    before any per-component work."""
     n, labels, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
     stats, cents = stats[1:], cents[1:]
     area = stats[:, cv2.CC_STAT_AREA]
     w, h = stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT]
     sized = (area >= min_area) & (area <= max_area)
+    if lit is not None:
+        sized[sized] = lit.distance_px(cents[sized]) > 0
     fill = area / np.maximum(w * h, 1)
     keep = sized & (fill >= min_fill)
     out, rejected = [], []
@@ -78,24 +93,50 @@ def components(mask, min_area, max_area, min_fill=0.35):
     return out, rejected
 
 
-def surround(sig, centre, shape, inner=1.3, outer=1.75):
-    """Levels of the disc core and of a ring around it: (core mean, ring mean, ring spread)
-    with the spread 2.56 x the ring's std (the 10-90 % range of a normal spread), or None
-    if the ring leaves the image."""
-    h, w = sig.shape
-    semi = 1.0 / np.sqrt(np.linalg.eigvalsh(shape).min())
+MAX_LIGHT_CHANGE = 1.0  # x the ring's level: the most uneven light (glare) across a ring
+
+
+def surround(image, centre, shape, inner=1.3, outer=1.75, min_ring=0.6):
+    """Levels of the disc core and of a ring around it: (core mean, ring mean, ring spread),
+    or None if the disc or most of the ring lies outside the image.
+
+    The spread is 2.56 x the std of the ring about a plane fitted to it (the 10-90 % range of
+    a normal spread): light falling off across the ring is not texture, while a plane
+    changing by more than MAX_LIGHT_CHANGE across the ring is an edge, not light, and is not
+    removed. A ring cut by the image border is used where it is inside, if that is at least
+    `min_ring` of it."""
+    h, w = image.shape
+    a11, a12, a22 = shape[0, 0], shape[0, 1], shape[1, 1]
+    det = a11 * a22 - a12 * a12
+    # Semi-major axis: 1 / sqrt of the smaller eigenvalue of the 2x2 A.
+    semi = 1.0 / np.sqrt(0.5 * (a11 + a22) - np.sqrt(0.25 * (a11 - a22) ** 2 + a12 * a12))
     half = int(np.ceil(outer * semi)) + 1
     u0, v0 = int(round(centre[0])), int(round(centre[1]))
-    if u0 - half < 0 or v0 - half < 0 or u0 + half >= w or v0 + half >= h:
+    x_lo, x_hi = max(u0 - half, 0), min(u0 + half + 1, w)
+    y_lo, y_hi = max(v0 - half, 0), min(v0 + half + 1, h)
+    if not (x_lo < u0 < x_hi - 1 and y_lo < v0 < y_hi - 1):
         return None
-    ys, xs = np.mgrid[v0 - half:v0 + half + 1, u0 - half:u0 + half + 1]
-    px, py = xs - centre[0], ys - centre[1]
-    rho2 = shape[0, 0] * px * px + 2 * shape[0, 1] * px * py + shape[1, 1] * py * py
-    patch = sig[v0 - half:v0 + half + 1, u0 - half:u0 + half + 1]
-    ring = patch[(rho2 > inner * inner) & (rho2 < outer * outer)]
+    px = np.arange(x_lo, x_hi) - centre[0]
+    py = (np.arange(y_lo, y_hi) - centre[1])[:, None]
+    rho2 = a11 * px * px + 2 * a12 * px * py + a22 * py * py
+    patch = image[y_lo:y_hi, x_lo:x_hi]
+    in_ring = (rho2 > inner * inner) & (rho2 < outer * outer)
+    cut = x_lo > u0 - half or y_lo > v0 - half or x_hi < u0 + half + 1 or y_hi < v0 + half + 1
+    full_ring = np.pi * (outer * outer - inner * inner) / np.sqrt(det)
+    if in_ring.sum() < (max(min_ring * full_ring, 6) if cut else 6):
+        return None
+    if cut and not disc_inside(image.shape, centre, shape, 1.0):
+        return None
+    ring = patch[in_ring]
     core = patch[rho2 < 0.3]
     if core.size == 0:
         core = patch.ravel()[[rho2.argmin()]]
-    if ring.size < 6:
-        return None
-    return float(core.mean()), float(ring.mean()), 2.56 * float(ring.std())
+    rows, cols = np.nonzero(in_ring)
+    design = np.stack([np.ones(ring.size), px[cols], py[rows, 0]], axis=1)
+    coef = np.linalg.solve(design.T @ design + 1e-9 * np.eye(3), design.T @ ring)
+    # Light falls off smoothly across a ring, by up to about its level under glare; a plane
+    # steeper than that is an edge beside the disc (a wall in front of it), not light.
+    change = np.hypot(coef[1], coef[2]) * 2 * outer * semi / max(abs(ring.mean()), 1e-9)
+    light = change <= MAX_LIGHT_CHANGE
+    residual = ring - design @ coef if light else ring - ring.mean()
+    return float(core.mean()), float(ring.mean()), 2.56 * float(np.std(residual))

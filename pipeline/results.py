@@ -132,6 +132,8 @@ SCALARS = ("model", "mode", "interior_mode", "converged", "iterations", "sigma0_
            "n_observations", "n_unknowns", "redundancy")
 TAIL = ("datum", "residuals", "n_image_points", "max_incidence_deg", "sigma_px_apriori",
         "variance_factor", "warnings")
+# Optional keys of a run without a survey (docs/unsurveyed.md), kept in Results.survey.
+SURVEY = ("scale", "scale_factor", "distances", "bootstrap", "uncoded")
 
 
 @dataclass(frozen=True)
@@ -166,6 +168,7 @@ class Results:
     # The covariance fisheye uncertainty needs (pipeline/adjust/covariance_json.py,
     # docs/uncertainty.md); None in a results.json written before it existed.
     covariance: dict | None = None
+    survey: dict = field(default_factory=dict)  # SURVEY keys present (run without a survey)
     residual_table: ResidualTable | None = field(default=None, compare=False, repr=False)
 
     def to_json(self):
@@ -191,6 +194,7 @@ class Results:
             out["eccentricity"] = self.eccentricity
         if self.covariance is not None:
             out["covariance"] = self.covariance
+        out.update(self.survey)
         return out
 
     @classmethod
@@ -220,6 +224,7 @@ class Results:
             check_points=data.get("check_points"),  # optional: only with check points
             eccentricity=data.get("eccentricity"),  # optional: only when corrected
             covariance=data.get("covariance"),  # optional: checked where it is used
+            survey={k: data[k] for k in SURVEY if k in data},
         )
 
     # -- array views for the stages that compute with the results --

@@ -2,10 +2,13 @@
 
 Per image (in parallel processes, config `jobs`): read the green channel, detect discs and
 markers, identify (verified coded ids, matched uncoded discs) or, with input.approximate,
-measure the listed targets near their positions. Writes to the output folder:
+measure the listed targets near their positions. Without input.reference only coded targets are
+identified (by their marker). Writes to the output folder:
 
 - observations.csv: image,id,u,v,su,sv plus quality columns (kind, diameter_px, axis_ratio,
   contrast, fit_rms, blur_px);
+- unidentified.csv (without input.reference): the discs no id was given, in the
+  observations form with provisional ids ?K, for multi-image matching;
 - detections.csv: one summary line per image (found, coded, uncoded, unmatched, rejected,
   status, message); an image that fails is a line with its reason, and the batch goes on;
 - overlays/IMAGE.jpg: the diagnostic overlay of each image.
@@ -46,6 +49,7 @@ from pipeline.parallel import WorkerLost, map_items
 from pipeline.workflow.progress import Progress
 
 log = logging.getLogger(__name__)
+UNIDENTIFIED = "unidentified.csv"
 QUALITY_COLUMNS = ("kind", "diameter_px", "axis_ratio", "contrast", "fit_rms", "blur_px")
 SUMMARY_COLUMNS = ("image", "status", "found", "coded", "uncoded", "unmatched", "rejected",
                    "markers_rejected", "seconds", "message")
@@ -81,6 +85,7 @@ def list_images(pattern):
 class ImageResult:
     name: str
     rows: list = field(default_factory=list)      # observation rows
+    unidentified: list = field(default_factory=list)  # rows of discs without id (no reference)
     summary: dict = field(default_factory=dict)
     error: str = ""
 
@@ -140,6 +145,9 @@ def _measure(name, green, job):
             if id(d) in index:
                 ids[index[id(d)]], status[index[id(d)]] = pid, "guided"
         ok = True
+    elif job.reference is None:  # no survey: coded targets by their marker alone
+        ids, status, ok, message = _coded_only(det.marker_ids, cfg.targets.min_coded)
+        pairs = [(pid, d) for pid, d in zip(ids, det.accepted) if pid is not None]
     else:
         from pipeline.match.identify import identify
 
@@ -151,6 +159,13 @@ def _measure(name, green, job):
         kind = "coded" if d.marker_id is not None and str(d.marker_id) == pid else "uncoded"
         result.rows.append([name, pid, *d.uv_px, *d.std_px, kind, d.diameter_px, d.axis_ratio,
                             d.contrast, d.fit_rms, d.blur_px])
+    if job.reference is None and job.approximate is None:
+        # Provisional ids ?K (K the disc's index) keep the observations form; the run matches
+        # these discs over the oriented images (pipeline.match.multiview).
+        result.unidentified = [[name, f"?{k}", *d.uv_px, *d.std_px, "uncoded", d.diameter_px,
+                                d.axis_ratio, d.contrast, d.fit_rms, d.blur_px]
+                               for k, (pid, d) in enumerate(zip(ids, det.accepted))
+                               if pid is None]
     counts = det.summary()
     result.summary = {
         "status": "ok" if ok else "not identified", "found": counts["found"],
@@ -162,6 +177,16 @@ def _measure(name, green, job):
         overlay.write(Path(job.overlay_dir) / f"{name}.jpg",
                       overlay.draw(green.data, det, ids, status))
     return result
+
+
+def _coded_only(marker_ids, min_coded):
+    """Ids of the detections of an image without reference coordinates: the marker ids.
+    They are verified later, by the bootstrap's RANSAC and the bundle's data snooping."""
+    ids = [None if m is None else str(m) for m in marker_ids]
+    status = ["coded" if i is not None else "uncoded, no reference" for i in ids]
+    n = sum(i is not None for i in ids)
+    ok = n >= min_coded
+    return ids, status, ok, "" if ok else f"{n} coded targets, fewer than targets.min_coded"
 
 
 def _read_approximate(path):
@@ -211,10 +236,7 @@ def detect_to_folder(cfg, folder, progress=True, reference=None, archive=None):
     approximate = _read_approximate(cfg.input.approximate) if cfg.input.approximate else None
     if approximate is not None:
         reference = None
-    else:
-        if not cfg.input.reference:
-            raise InputError("config input.reference is not set: identification needs the "
-                             "reference.csv (or give input.approximate positions)")
+    elif cfg.input.reference:
         reference = reference or io.read_reference(cfg.input.reference)
     overlays = folder / "overlays"
     overlays.mkdir(parents=True, exist_ok=True)
@@ -243,6 +265,10 @@ def detect_to_folder(cfg, folder, progress=True, reference=None, archive=None):
     rows = [r for res in results for r in res.rows]
     io.write_csv(folder / "observations.csv",
                  ["image", "id", "u", "v", "su", "sv", *QUALITY_COLUMNS], rows)
+    if reference is None and approximate is None:
+        io.write_csv(folder / UNIDENTIFIED, ["image", "id", "u", "v", "su", "sv",
+                                             *QUALITY_COLUMNS],
+                     [r for res in results for r in res.unidentified])
     io.write_csv(folder / "detections.csv", SUMMARY_COLUMNS,
                  ([res.name, *[res.summary.get(c, "") for c in SUMMARY_COLUMNS[1:]]]
                   for res in results))

@@ -1,10 +1,11 @@
 """A run folder's calibration outputs as one unit: present together from one run, or absent.
 
-results.json, report.html, the comparison files and any export written into the folder all
-show one calibration. A rerun removes the previous set before it starts, and a rerun that
-fails removes what it had written, so a folder never shows an old converged calibration
-beside a failed new one. Exports made later by `fisheye export` into the folder are listed in
-its manifest (MANIFEST) so that the next run removes them with the rest.
+results.json, report.html, the comparison files, points.csv (the coordinates a run without a
+survey determined) and any export written into the folder all show one calibration. A rerun
+removes the previous set before it starts, and a rerun that fails removes what it had
+written, so a folder never shows an old converged calibration beside a failed new one.
+Exports made later by `fisheye export` into the folder are listed in its manifest (MANIFEST)
+so that the next run removes them with the rest.
 """
 
 import os
@@ -12,7 +13,7 @@ import shutil
 from pathlib import Path
 
 CALIBRATION_OUTPUTS = ("results.json", "report.html", "comparison.csv", "comparison.md",
-                       "compare")
+                       "compare", "points.csv")
 MANIFEST = ".outputs"  # one file name per line, relative to the run folder
 
 

@@ -1,10 +1,12 @@
 """`fisheye run`: load -> detect -> match -> adjust -> report into one output folder.
 
 The folder holds observations.csv, results.json, report.html, config.effective.yaml, run.log
-and, with report.compare, comparison.csv / comparison.md. The calibration outputs are one
-unit (pipeline.workflow.outputs): an earlier run's are removed first, and a run that fails
-removes what it wrote, so no folder shows an old calibration beside a new failure. One
-config's failure, whatever its kind, is its summary line: the batch goes on.
+and, with report.compare, comparison.csv / comparison.md. Without input.reference the block
+is bootstrapped from its coded targets (pipeline.adjust.unsurveyed) and points.csv holds the
+coordinates it determined. The calibration outputs are one unit (pipeline.workflow.outputs):
+an earlier run's are removed first, and a run that fails removes what it wrote, so no folder
+shows an old calibration beside a new failure. One config's failure, whatever its kind, is
+its summary line: the batch goes on.
 """
 
 import dataclasses
@@ -149,7 +151,8 @@ def _run(cfg, out_dir, force, summary, compare):
     # The earlier run's outputs, as one unit (its observations too, unless they are the input).
     remove_outputs(out_dir, also=() if own_input else ("observations.csv",))
     config.dump(cfg, out_dir / "config.effective.yaml")
-    reference = stages.read_reference(cfg)
+    reference = stages.read_reference(cfg, required=False)
+    stages.read_distances(cfg, reference)  # bad distances.csv fails before detection
     measured = stages.measure(cfg, out_dir, force, reference)
     summary.image_failures = [row for row in measured.summary if row.get("status") != "ok"]
     for row in summary.image_failures:
@@ -159,7 +162,13 @@ def _run(cfg, out_dir, force, summary, compare):
     log.info("%d observations in %d images%s", len(obs), summary.images,
              " (detection cached)" if measured.cached else "")
     check_adjustment(len(obs), cfg.memory_gb)
-    results, adjusted_obs = adjust_run(obs, reference, cfg)
+    if reference is None:  # no survey: bootstrap, free network, scale; writes points.csv
+        outcome = stages.adjust_unsurveyed(obs, cfg, out_dir, measured.unidentified)
+        results, reference = outcome.results, outcome.points
+        obs, adjusted_obs = outcome.observations, outcome.adjusted
+        summary.observations = len(obs)
+    else:
+        results, adjusted_obs = adjust_run(obs, reference, cfg)
     results_file.write(out_dir / "results.json", results)
     summary.sigma0_px = results.sigma0_px
     log.info("adjustment: sigma0 %.4f px, %s", results.sigma0_px,

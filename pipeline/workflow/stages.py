@@ -26,18 +26,51 @@ class Measured:
     overlays: tuple = ()          # detection overlay images
     summary: tuple = ()           # per-image summary rows (name, status, counts...)
     cached: bool = False
+    unidentified: io.Observations | None = None   # discs without id (run without reference)
 
 
-def read_reference(cfg):
+def read_reference(cfg, required=True):
+    """input.reference; None when it is not set and not `required` (the block is then
+    bootstrapped from its coded targets, pipeline.adjust.unsurveyed)."""
     if not cfg.input.reference:
+        if not required:
+            return None
         raise InputError("config input.reference is not set: give the reference.csv of the "
                          "object points")
     return io.read_reference(cfg.input.reference)
 
 
+def read_distances(cfg, reference):
+    """input.distances (None when not set); with a reference they are not used, which says so."""
+    if not cfg.input.distances:
+        return None
+    if reference is not None:
+        log.warning("input.distances not used: input.reference gives the scale")
+        return None
+    return io.read_distances(cfg.input.distances)
+
+
+def adjust_unsurveyed(observations, cfg, out_dir, unidentified=None):
+    """The unsurveyed adjustment (its Results in .results); writes points.csv into
+    out_dir and, when uncoded discs were matched, their observations into observations.csv."""
+    from pipeline.adjust.unsurveyed import adjust_unsurveyed as solve
+
+    outcome = solve(observations, cfg.camera, cfg.adjustment, read_distances(cfg, None),
+                    unidentified=unidentified, match_gate=cfg.targets.match_gate,
+                    targets=cfg.targets)
+    if outcome.observations is not observations:
+        io.write_observations(Path(out_dir) / "observations.csv", outcome.observations)
+    io.write_reference(Path(out_dir) / "points.csv", outcome.points)
+    log.info("no reference: bootstrapped from %s and %s, c %.3f mm; scale %s; points.csv "
+             "with %d points", *outcome.bootstrap.pair, outcome.bootstrap.c_mm,
+             outcome.results.survey["scale"], len(outcome.points.ids))
+    return outcome
+
+
 def measure(cfg, out_dir, force=False, reference=None):
     """Observations of the run: from input.observations, else by detection (cached).
-    `reference`: input.reference already read by the caller (detection identifies with it)."""
+    `reference`: input.reference already read by the caller (detection identifies with it;
+    without one, coded targets by their marker and the other discs kept as unidentified)."""
     out_dir = Path(out_dir)
     target = out_dir / "observations.csv"
     if cfg.input.observations and not cfg.input.images:
@@ -78,12 +111,16 @@ def measure(cfg, out_dir, force=False, reference=None):
             _image_summary(folder)
     shutil.copyfile(folder / "observations.csv", target)
     overlays = tuple(sorted((folder / "overlays").glob("*")))
+    unidentified = None
+    if (folder / measurement.UNIDENTIFIED).exists():
+        shutil.copyfile(folder / measurement.UNIDENTIFIED, out_dir / measurement.UNIDENTIFIED)
+        unidentified = io.read_observations(out_dir / measurement.UNIDENTIFIED)
     if not len(observations):
         reasons = "; ".join(f"{r.get('image')}: {r.get('message') or r.get('status')}"
                             for r in summary[:3])
         raise InputError(f"no target was identified in any image of input.images ({reasons}); "
                          f"see {folder / 'detections.csv'}")
-    return Measured(observations, target, overlays, summary, cached)
+    return Measured(observations, target, overlays, summary, cached, unidentified)
 
 
 def _image_summary(folder):

@@ -26,11 +26,15 @@ def _listed(folder):
     return [n for n in lines if n and Path(n).name == n and n not in (".", "..")]
 
 
-def remove_outputs(folder, also=()):
-    """Remove the folder's calibration outputs, the exports its manifest lists and `also`."""
+def remove_outputs(folder, also=(), keep=()):
+    """Remove the folder's calibration outputs, the exports its manifest lists and `also`,
+    but never a file of `keep` (a config may read an earlier run's points.csv as input)."""
     folder = Path(folder)
+    kept = {Path(p).resolve() for p in keep if p}
     for name in (*CALIBRATION_OUTPUTS, *_listed(folder), *also):
         path = folder / name
+        if path.resolve() in kept:
+            continue
         if path.is_dir() and not path.is_symlink():
             shutil.rmtree(path, ignore_errors=True)
         else:

@@ -118,7 +118,7 @@ def run_config(path, out=None, force=False, compare=None):
                 _run(cfg, out_dir, force, summary,
                      cfg.report.compare if compare is None else compare)
             except BaseException as exc:
-                remove_outputs(out_dir)  # none of this run's calibration outputs survive it
+                remove_outputs(out_dir, keep=_inputs(cfg))  # none of this run's outputs survive
                 if isinstance(exc, OSError):
                     raise _os_error(exc) from exc
                 if isinstance(exc, PipelineError):
@@ -138,6 +138,11 @@ def run_config(path, out=None, force=False, compare=None):
     return summary
 
 
+def _inputs(cfg):
+    """The files this config reads (an earlier run's outputs may be among them)."""
+    return [getattr(cfg.input, f.name) for f in dataclasses.fields(cfg.input)]
+
+
 def _failed(summary, path, text, code, status=None):
     summary.message = text if text.startswith(str(path)) else f"{path}: {text}"
     summary.exit_code = code
@@ -145,11 +150,8 @@ def _failed(summary, path, text, code, status=None):
 
 
 def _run(cfg, out_dir, force, summary, compare):
-    measured_before = out_dir / "observations.csv"
-    own_input = cfg.input.observations and \
-        Path(cfg.input.observations).resolve() == measured_before.resolve()
-    # The earlier run's outputs, as one unit (its observations too, unless they are the input).
-    remove_outputs(out_dir, also=() if own_input else ("observations.csv",))
+    # The earlier run's outputs, as one unit, its observations too; none that this run reads.
+    remove_outputs(out_dir, also=("observations.csv",), keep=_inputs(cfg))
     config.dump(cfg, out_dir / "config.effective.yaml")
     reference = stages.read_reference(cfg, required=False)
     stages.read_distances(cfg, reference)  # bad distances.csv fails before detection

@@ -73,3 +73,13 @@ def test_bad_input_rerun_leaves_no_stale_outputs_either(tmp_path):
     assert rerun.returncode == 2 and "missing.csv" in rerun.stderr
     left = sorted(p.name for p in out.iterdir())
     assert left == ["config.effective.yaml", "run.log"], left
+
+
+def test_outputs_a_config_reads_are_never_removed(tmp_path):
+    from pipeline.workflow.outputs import remove_outputs
+
+    for name in ("results.json", "points.csv", "report.html", "observations.csv"):
+        (tmp_path / name).write_text("x", encoding="utf-8")
+    remove_outputs(tmp_path, also=("observations.csv",),
+                   keep=[str(tmp_path / "points.csv"), str(tmp_path / "observations.csv"), ""])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["observations.csv", "points.csv"]

@@ -1,5 +1,6 @@
 """Run every benchmark module bench/bench_*.py (each has `main() -> str`, a markdown section),
-print the sections and write them to bench/results.md.
+print the sections and write them to bench/results.md; the end of docs/benchmarks.md (after
+its marker line) is regenerated from results.md, so the docs quote only measured numbers.
 
 `python -m bench NAME ...` runs only the named modules (e.g. `python -m bench synth`) and
 replaces their sections in bench/results.md, keeping the others.
@@ -27,8 +28,23 @@ def _sections(text):
     return out
 
 
+DOCS = HERE.parent / "docs" / "benchmarks.md"
+MARKER = "<!-- generated from bench/results.md by python -m bench: do not edit below -->"
+
+
 def _write(sections):
-    (HERE / "results.md").write_text(HEADER + "\n".join(sections.values()), encoding="utf-8")
+    text = HEADER + "\n".join(sections.values())
+    (HERE / "results.md").write_text(text, encoding="utf-8")
+    write_docs(text)
+
+
+def write_docs(results_text):
+    """docs/benchmarks.md up to its marker, then results.md with headings one level down."""
+    if not DOCS.exists() or MARKER not in DOCS.read_text(encoding="utf-8"):
+        return
+    head = DOCS.read_text(encoding="utf-8").split(MARKER)[0]
+    body = re.sub(r"^(#+) ", r"#\1 ", results_text[len(HEADER):], flags=re.MULTILINE)
+    DOCS.write_text(head + MARKER + "\n\n" + body, encoding="utf-8")
 
 
 def main(argv):

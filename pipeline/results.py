@@ -289,5 +289,12 @@ def read(path):
 
 
 def write(path, results):
-    """results.json, written atomically."""
-    io.write_json(path, results.to_json())
+    """results.json, written atomically; compact (no indentation: the C JSON encoder, about
+    20 x faster than an indented dump for 25,000 points)."""
+    io.write_json(path, results.to_json(), compact=True)
+
+
+def write_points(path, results):
+    """points.csv: the adjusted object points in the reference.csv form (docs/conventions.md),
+    so that a later calibration in the same room can use them as its reference.csv."""
+    io.write_points(path, *results.point_arrays())

@@ -7,14 +7,24 @@ unknowns r (exterior + camera, one local block of 6 + k columns per image) and t
     S = N_rr - N_rp N_pp^-1 N_pr,   S dx_r = b_r - N_rp N_pp^-1 b_p,
     dx_p = N_pp^-1 (b_p - N_pr dx_r).
 
-N_rp N_pp^-1 N_pr is summed per pair of images over their common points with one matrix
-product each, so the cost is linear in the number of points (and quadratic in the images).
+N_rp N_pp^-1 N_pr is summed per pair of images over their common points (pairs.py: one
+batched product and a segment sum over all ray pairs), so the cost is linear in the number
+of ray pairs, whatever the number of images; the shared camera columns are summed per point.
+S is dense: every image pair that shares a point fills a block (in a block where images see
+much of the object, nearly all do), and it is factorised by LAPACK's Cholesky.
 """
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
 
+# Imported with the module, before adjust() limits BLAS threads: scipy brings its own BLAS,
+# which a limit set before it is loaded does not reach.
+from scipy.linalg import cho_factor, cho_solve, lapack
+from threadpoolctl import threadpool_limits
+
+from pipeline.adjust.pairs import index_sum, pair_sums
 from pipeline.errors import ConvergenceError
 from pipeline.orient import geometry
 
@@ -58,9 +68,7 @@ def matvec(a, b):
 
 
 def scatter_points(values, layout):
-    out = np.zeros((layout.n_points,) + values.shape[1:])
-    np.add.at(out, layout.obs_point, values)
-    return out
+    return index_sum(layout.obs_point, values, layout.n_points)
 
 
 def scatter_reduced(values, layout):
@@ -71,14 +79,14 @@ def scatter_reduced(values, layout):
     return out
 
 
-def pair_blocks(layout):
-    """Index arrays (n_pairs, 6 + k, 6 + k) of the rows and columns of each image pair's
-    block (a, b) in the reduced system."""
-    a = np.array([p[0] for p in layout.pairs])
-    b = np.array([p[1] for p in layout.pairs])
-    cols = layout.cols
-    rows = np.broadcast_to(cols[a][:, :, None], (len(a),) + (cols.shape[1],) * 2)
-    return rows, np.broadcast_to(cols[b][:, None, :], rows.shape)
+def per_image_products(left, right, layout):
+    """(n_images, q, r): sum over each image's observations of left_i^T right_i, for left
+    (N, m, q) and right (N, m, r), one matrix product per image (no (N, q, r) temporary)."""
+    out = np.empty((layout.n_images, left.shape[2], right.shape[2]))
+    for a in range(layout.n_images):
+        s, e = layout.starts[a], layout.starts[a + 1]
+        out[a] = left[s:e].reshape(-1, left.shape[2]).T @ right[s:e].reshape(-1, right.shape[2])
+    return out
 
 
 def gather_reduced(x, layout):
@@ -87,17 +95,20 @@ def gather_reduced(x, layout):
 
 
 class Normals:
-    """Normal equations at one linearisation; `reduce(damping)` gives the Schur system."""
+    """Normal equations at one linearisation; `reduce(damping)` gives the Schur system.
+
+    N_pr is kept per observation for the image's own columns, wo (N, 3, ko), and summed per
+    point for the shared ones, ws (P, 3, g): a (N, 3, 6 + k) array would be 0.46 GB for
+    1.2 million observations, most of it the shared camera columns."""
 
     def __init__(self, layout, lin):
         self.layout, self.lin = layout, lin
         cols = layout.cols
-        n_r, k = layout.n_reduced, cols.shape[1]
+        n_r = layout.n_reduced
         self.nrr = np.zeros((n_r, n_r))
+        blocks = per_image_products(lin.jr, lin.jr, layout)
         for a in range(layout.n_images):
-            s, e = layout.starts[a], layout.starts[a + 1]
-            j = lin.jr[s:e].reshape(-1, k)
-            self.nrr[np.ix_(cols[a], cols[a])] += j.T @ j
+            self.nrr[np.ix_(cols[a], cols[a])] += blocks[a]
         jr_t, jp_t = np.swapaxes(lin.jr, 1, 2), np.swapaxes(lin.jp, 1, 2)
         self.br = scatter_reduced(matvec(jr_t, lin.lw), layout)
         npp = scatter_points(jp_t @ lin.jp, layout)
@@ -106,7 +117,9 @@ class Normals:
         self.npp = npp
         self.bp = scatter_points(matvec(jp_t, lin.lw), layout)
         self.bp += lin.prior_w * lin.prior_lw
-        self.wt = jp_t @ lin.jr  # N_pr per observation (N, 3, k)
+        shared = layout.shared_local
+        self.wo = jp_t @ lin.jr[:, :, ~shared]
+        self.ws = scatter_points(jp_t @ lin.jr[:, :, shared], layout)
 
     def check_points_determined(self):
         """ConvergenceError for points whose rays are (nearly) parallel: a singular block."""
@@ -129,19 +142,26 @@ class Normals:
         npp = self.npp.copy()
         npp[:, [0, 1, 2], [0, 1, 2]] *= 1.0 + damping
         ninv = np.linalg.inv(npp)
-        vt = ninv[layout.obs_point] @ self.wt  # (N_pp^-1 N_pr) per observation (N, 3, k)
-        s = self.nrr + damping * np.diag(np.diag(self.nrr))
-        pairs = layout.pairs
-        if pairs:
-            k = vt.shape[2]
-            # (N, 3, k) rows: each pair's gather is one contiguous (3m, k) matrix.
-            blocks = np.stack([vt[ia].reshape(-1, k).T @ self.wt[ib].reshape(-1, k)
-                               for _, _, ia, ib in pairs])
-            rows, cols = pair_blocks(layout)
-            np.subtract.at(s, (rows, cols), blocks)
-            off = np.array([a != b for a, b, _, _ in pairs])
-            np.subtract.at(s, (cols[off], rows[off]), blocks[off])  # the (b, a) blocks
-        return Reduced(self, 0.5 * (s + s.T), ninv, vt)
+        vo = ninv[layout.obs_point] @ self.wo  # N_pp^-1 N_pr, own columns (N, 3, ko)
+        vs = ninv @ self.ws                    # shared columns, per point (P, 3, g)
+        s = self.nrr.copy()
+        s[np.diag_indices_from(s)] *= 1.0 + damping
+        plan, own = layout.plan, layout.own_cols
+        if plan.n_pairs:
+            blocks = pair_sums(plan, vo, self.wo)
+            rows, cols = own[plan.pair_a][:, :, None], own[plan.pair_b][:, None, :]
+            s[rows, cols] -= blocks
+            off = plan.pair_a != plan.pair_b
+            s[cols[off], rows[off]] -= blocks[off]  # the (b, a) blocks, transposed
+        sc = layout.shared_cols
+        if len(sc):
+            own_shared = per_image_products(vo, self.ws[layout.obs_point], layout)
+            s[own[:, :, None], sc] -= own_shared
+            s[sc[:, None], own[:, None, :]] -= np.swapaxes(own_shared, 1, 2)
+            s[np.ix_(sc, sc)] -= vs.reshape(-1, len(sc)).T @ self.ws.reshape(-1, len(sc))
+        s += s.T
+        s *= 0.5
+        return Reduced(self, s, ninv, vo, vs)
 
 
 @dataclass
@@ -149,19 +169,32 @@ class Reduced:
     normals: Normals
     s: np.ndarray      # (n_r, n_r) Schur complement
     ninv: np.ndarray   # (P, 3, 3) inverse (damped) point blocks
-    vt: np.ndarray     # (N, 3, 6 + k) N_pp^-1 N_pr per observation
+    vo: np.ndarray     # (N, 3, ko) N_pp^-1 N_pr per observation, the image's own columns
+    vs: np.ndarray     # (P, 3, g) N_pp^-1 N_pr per point, the shared columns
 
     def reduce_rhs(self, b_r, b_p):
         """b_r - N_rp N_pp^-1 b_p for (n_r, ...) and (P, 3, ...) right-hand sides."""
         layout = self.normals.layout
-        vb = matvec(np.swapaxes(self.vt, 1, 2), b_p[layout.obs_point])
-        return b_r - scatter_reduced(vb, layout)
+        out = b_r.copy()
+        vb = matvec(np.swapaxes(self.vo, 1, 2), b_p[layout.obs_point])  # (N, ko, ...)
+        own = np.add.reduceat(vb, layout.starts[:-1], axis=0)  # per image
+        out[layout.own_cols] -= own  # distinct columns per image
+        sc = layout.shared_cols
+        if len(sc):
+            flat = b_p.reshape((-1,) + b_p.shape[2:])
+            out[sc] -= self.vs.reshape(-1, len(sc)).T @ flat
+        return out
 
     def back_substitute(self, x_r, b_p):
         """N_pp^-1 (b_p - N_pr x_r)."""
         layout = self.normals.layout
-        wx = matvec(self.normals.wt, gather_reduced(x_r, layout))
-        return matvec(self.ninv, b_p - scatter_points(wx, layout))
+        normals = self.normals
+        x_own = x_r[layout.own_cols][layout.obs_image]  # (N, ko, ...)
+        wx = scatter_points(matvec(normals.wo, x_own), layout)
+        sc = layout.shared_cols
+        if len(sc):
+            wx += matvec(normals.ws, np.broadcast_to(x_r[sc], (layout.n_points,) + x_r[sc].shape))
+        return matvec(self.ninv, b_p - wx)
 
     def factor(self, null_space=None):
         """Factorise S, equilibrated; with `null_space` (n_r, d) the datum defect is filled
@@ -180,31 +213,52 @@ def equilibrated(s, null_space=None):
     diag = np.diag(s).copy()
     diag[diag <= 0] = 1.0
     d = 1.0 / np.sqrt(diag)
-    scaled = s * d[:, None] * d[None, :]
+    scaled = s * d[:, None]  # in place from here: S of 1,000 images is 0.3 GB
+    scaled *= d[None, :]
     if null_space is not None:
         q, _ = np.linalg.qr(null_space / d[:, None])
-        scaled = scaled + q @ q.T
+        scaled += q @ q.T
     return scaled, d
 
 
+LARGE_SYSTEM = 2000  # from this size of S, its factorisation and inverse use 2 BLAS threads
+
+
+def blas_threads(n):
+    """BLAS threads for dense n x n work: 1 for the small systems of most blocks (threads on
+    busy cores spin longer than the work takes), up to 2 past LARGE_SYSTEM, where the
+    n^3 / 3 flops of the Cholesky factor dominate an iteration (1,000 images: n = 6,010)."""
+    return min(2, os.cpu_count() or 1) if n >= LARGE_SYSTEM else 1
+
+
 class Factor:
-    """Cholesky factor L of the equilibrated S (see `equilibrated`), kept as L^-1: solving
-    is then two matrix products, and numpy alone suffices (no scipy import at start-up)."""
+    """Cholesky factor (LAPACK) of the equilibrated S (see `equilibrated`)."""
 
     def __init__(self, s, null_space=None):
         scaled, self.d = equilibrated(s, null_space)
-        lower = np.linalg.cholesky(scaled)  # LinAlgError unless positive definite
-        if not np.isfinite(lower).all():
+        # LinAlgError unless positive definite
+        with threadpool_limits(limits=blas_threads(len(s)), user_api="blas"):
+            self.lower = cho_factor(scaled, lower=True, overwrite_a=True, check_finite=False)
+        pivots = np.diag(self.lower[0]) ** 2
+        if not np.isfinite(pivots).all():
             raise np.linalg.LinAlgError("factor is not finite")
-        self.pivots = np.diag(lower) ** 2
-        self.lower_inv = np.linalg.inv(lower)
+        self.pivots = pivots
 
     def solve(self, rhs):
         d = self.d.reshape((-1,) + (1,) * (np.ndim(rhs) - 1))
-        return d * (self.lower_inv.T @ (self.lower_inv @ (d * rhs)))
+        return d * cho_solve(self.lower, d * rhs, check_finite=False)
 
     def inverse(self):
-        return self.d[:, None] * (self.lower_inv.T @ self.lower_inv) * self.d[None, :]
+        """S^-1 from the factor (LAPACK potri: n^3 / 3 after the factorisation)."""
+        with threadpool_limits(limits=blas_threads(len(self.d)), user_api="blas"):
+            inv, info = lapack.dpotri(self.lower[0], lower=1)
+        if info != 0:
+            raise np.linalg.LinAlgError("inverse of the factor failed")
+        inv = np.tril(inv)
+        inv += np.tril(inv, -1).T
+        inv *= self.d[:, None]
+        inv *= self.d[None, :]
+        return inv
 
     def smallest_pivot(self):
         """min L_ii^2: an upper bound of the smallest eigenvalue, ~0 when S is singular."""

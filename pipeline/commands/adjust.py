@@ -1,11 +1,12 @@
-"""`fisheye adjust CONFIG [--out DIR]`: input.observations + input.reference -> results.json.
+"""`fisheye adjust CONFIG [--out DIR]`: input.observations + input.reference -> results.json
+and points.csv.
 
 Without input.reference the block is bootstrapped from its observations
-(pipeline.adjust.unsurveyed, docs/unsurveyed.md), scaled by input.distances if given, and
-points.csv is written.
+(pipeline.adjust.unsurveyed, docs/unsurveyed.md), scaled by input.distances if given.
 
-results.json (docs/conventions.md) is written atomically beside config.effective.yaml, and only
-for a converged adjustment: a stale one from an earlier run is removed first.
+results.json (docs/conventions.md, compact JSON) and points.csv (the adjusted points in the
+reference.csv form) are written atomically beside config.effective.yaml, and only for a
+converged adjustment: stale ones from an earlier run are removed first.
 """
 
 import logging
@@ -41,7 +42,8 @@ def main(args):
     distances = io.read_distances(cfg.input.distances) \
         if cfg.input.distances and reference is None else None
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "results.json").unlink(missing_ok=True)
+    for name in ("results.json", "points.csv"):
+        (out_dir / name).unlink(missing_ok=True)
     check_adjustment(len(observations), cfg.memory_gb)
     if reference is None:  # no survey: bootstrapped from the coded targets, points.csv
         from pipeline.adjust.unsurveyed import adjust_unsurveyed
@@ -54,6 +56,7 @@ def main(args):
         result, correction, _ = adjust_block(observations, reference, cfg.camera,
                                              cfg.adjustment, cfg.targets)
         typed = with_eccentricity(result, correction)
+        results.write_points(out_dir / "points.csv", typed)
     results.write(out_dir / "results.json", typed)
     config.dump(cfg, out_dir / "config.effective.yaml")
     ecc = "" if typed.eccentricity is None else \

@@ -15,6 +15,7 @@ from pathlib import Path
 from pipeline import config, io, results
 from pipeline.commands import config_arguments
 from pipeline.errors import ConfigError
+from pipeline.limits import check_adjustment, check_observation_file
 
 log = logging.getLogger(__name__)
 
@@ -35,6 +36,7 @@ def main(args):
 
     cfg = config.load(args.config)
     out_dir = Path(args.out) if args.out else Path(cfg.output.dir)
+    check_observation_file(_input(cfg, "observations"), cfg.memory_gb)  # before reading it
     observations = io.read_observations(_input(cfg, "observations"))
     reference = io.read_reference(cfg.input.reference) if cfg.input.reference else None
     distances = io.read_distances(cfg.input.distances) \
@@ -42,6 +44,7 @@ def main(args):
     out_dir.mkdir(parents=True, exist_ok=True)
     for name in ("results.json", "points.csv"):
         (out_dir / name).unlink(missing_ok=True)
+    check_adjustment(len(observations), cfg.memory_gb)
     if reference is None:  # no survey: bootstrapped from the coded targets, points.csv
         from pipeline.adjust.unsurveyed import adjust_unsurveyed
 

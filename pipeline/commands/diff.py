@@ -17,6 +17,7 @@ def add_arguments(parser):
 def main(args):
     from pipeline.quality.diff import projection_diff
     from pipeline.use.quality_files import diff_field_deg, load_any_camera, write_diff
+    from pipeline.workflow.outputs import register_export
 
     check_map_arguments(args)
     loaded = [load_any_camera(args.results_a), load_any_camera(args.results_b)]
@@ -24,6 +25,9 @@ def main(args):
     dmap = projection_diff(loaded[0][0], loaded[1][0], field, args.grid)
     out = Path(args.out) if args.out else Path(args.results_a).parent
     png = write_diff(out, dmap, loaded[0][0])
+    for results_path in (args.results_a, args.results_b):  # a rerun of either removes them
+        for written in (out / "diff.csv", png):
+            register_export(results_path, written)
     s = dmap.summary()
     print(f"{out / 'diff.csv'}: {s['n_pixels']} grid pixels up to {s['max_incidence_deg']:.1f} "
           f"deg; RMS {s['rms_px']:.4f} px, max {s['max_px']:.4f} px (in A's pixels), "

@@ -11,6 +11,8 @@ double sphere or EUCM fit (pipeline/use/unified.py, valid past 180 degrees).
 from pathlib import Path
 
 from pipeline.errors import InputError
+from pipeline.io import check_output_file
+from pipeline.workflow.outputs import register_export
 
 OPENCV_MODEL = {"opencv-fisheye": "opencv-fisheye", "opencv": "opencv-rational"}
 UNIFIED = ("ds", "eucm")  # Kalibr camchain YAML of a double sphere / EUCM fit
@@ -67,8 +69,12 @@ def main(args):
 
     cameras = load_cameras(args.results)
     out = Path(args.out)
+    if args.format == "colmap" and out.is_dir():
+        out = out / "cameras.txt"
+    check_output_file(out, inputs=(args.results,))  # before any fitting work
     if args.tolerance_px <= 0:
         raise InputError(f"--tolerance-px {args.tolerance_px}: must be positive")
+    register_export(args.results, out)  # a rerun of the run removes it with the rest
     if args.format == "json":
         write_camera_file(out, cameras, source=str(args.results))
         print(f"{out}: camera file ({cameras.common.model}, {len(cameras.per_image)} "
@@ -78,7 +84,7 @@ def main(args):
     if args.format in UNIFIED:
         return _unified(args, cameras, field, out)
     if args.format == "colmap":
-        return _colmap(args, cameras, field, out / "cameras.txt" if out.is_dir() else out)
+        return _colmap(args, cameras, field, out)
     fit = export_fit(cameras.common, OPENCV_MODEL[args.format], field, args.tolerance_px)
     write_opencv_yaml(out, fit, str(args.results))
     _report(fit, out)

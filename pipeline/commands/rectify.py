@@ -12,6 +12,7 @@ import numpy as np
 
 from pipeline.camera import gon_to_rad, rotation_matrix
 from pipeline.errors import InputError
+from pipeline.limits import check_view
 
 DEFAULT_ELEVATION = {"cylindrical": (-60.0, 60.0), "equirectangular": (-90.0, 90.0)}
 
@@ -50,7 +51,10 @@ def add_arguments(parser):
     out.add_argument("--transparent", action="store_true",
                      help="alpha channel, transparent where no source pixel (PNG/TIFF)")
     out.add_argument("--jobs", type=int, default=0, metavar="N",
-                     help="images rectified in parallel [0: one per core]")
+                     help="images rectified in parallel [0: one per core; capped at the cores]")
+    out.add_argument("--memory-gb", type=float, default=0.0, metavar="GB",
+                     help="memory the views may use; a larger view is refused with its "
+                     "estimate [0: half of what is available]")
 
 
 def _rotation(args):
@@ -79,7 +83,7 @@ def build_view(args, camera):
             width, height = args.size
         else:
             width = height = int(round(2.0 * scale * np.tan(np.radians(args.fov) / 2.0)))
-        _check_size(width, height)
+        _check_size(width, height, args.memory_gb)
         return PerspectiveView(width, height, args.fov, rotation)
     az = tuple(args.azimuth_range)
     el = tuple(args.elevation_range or DEFAULT_ELEVATION[args.view])
@@ -99,13 +103,14 @@ def build_view(args, camera):
         span = (np.radians(el[1] - el[0]) if args.view == "equirectangular"
                 else np.tan(np.radians(el[1])) - np.tan(np.radians(el[0])))
         height = int(round(span * ppd * 180.0 / np.pi))
-    _check_size(width, height)
+    _check_size(width, height, args.memory_gb)
     return PanoramaView(args.view, width, height, az, el, rotation)
 
 
-def _check_size(width, height):
+def _check_size(width, height, memory_gb=0.0):
     if not (0 < width <= 30000 and 0 < height <= 30000):
         raise InputError(f"output size {width} x {height} px: give --size W H between 1 and 30000")
+    check_view(width, height, memory_gb)  # before any table is built
 
 
 def main(args):

@@ -20,6 +20,7 @@ def main(args):
     from pipeline import results as results_file
     from pipeline.quality.uncertainty import uncertainty_map
     from pipeline.use.quality_files import observed_uv, write_uncertainty
+    from pipeline.workflow.outputs import register_export
 
     check_map_arguments(args)
     results = results_file.read(args.results)
@@ -27,6 +28,8 @@ def main(args):
                            where=str(args.results))
     out = Path(args.out) if args.out else Path(args.results).parent
     csv_path, png_path = write_uncertainty(out, umap, results.camera, observed_uv(args.results))
+    for written in (csv_path, png_path):  # derived from this calibration: a rerun removes them
+        register_export(args.results, written)
     inside = umap.grid.incidence_deg <= (results.max_incidence_deg or 180.0)
     calibrated = umap.std_px[inside] if inside.any() else umap.std_px
     print(f"{csv_path}: {len(umap.std_px)} grid pixels; projection std median "

@@ -1,6 +1,5 @@
 """Export files: cv2.FileStorage YAML of a fit and COLMAP cameras.txt (docs/using.md)."""
 
-from pathlib import Path
 
 import cv2
 
@@ -16,11 +15,12 @@ from pipeline.use.export import (
 
 
 def write_opencv_yaml(path, fit, source=""):
-    """cv2.FileStorage YAML of a fit; extra keys: model, max_incidence_deg, n_rays, source."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.yaml")  # FileStorage picks the format by suffix
-    storage = cv2.FileStorage(str(tmp), cv2.FILE_STORAGE_WRITE)
+    """cv2.FileStorage YAML of a fit; extra keys: model, max_incidence_deg, n_rays, source.
+
+    FileStorage formats in memory and our atomic write puts it on disk, so a folder that
+    cannot be written is a clear OSError of ours, never an OpenCV emitter error."""
+    # The name only tells FileStorage the format (YAML); nothing is written under it.
+    storage = cv2.FileStorage("calibration.yaml", cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_MEMORY)
     storage.write("model", fit.model)
     storage.write("image_width", fit.width_px)
     storage.write("image_height", fit.height_px)
@@ -33,8 +33,8 @@ def write_opencv_yaml(path, fit, source=""):
     storage.write("n_rays", fit.n_rays)
     if source:
         storage.write("source", source)
-    storage.release()
-    tmp.replace(path)
+    text = storage.releaseAndGetString()
+    atomic_write(path, lambda handle: handle.write(text))
 
 
 COLMAP_MODEL = {"opencv-fisheye": "OPENCV_FISHEYE", "opencv-rational": "FULL_OPENCV"}

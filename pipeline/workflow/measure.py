@@ -14,10 +14,15 @@ identified (by their marker). Writes to the output folder:
 - overlays/IMAGE.jpg: the diagnostic overlay of each image.
 
 `detect_to_folder(cfg, folder)` does it all and returns a Measurement (typed per-image
-results and the observations); `fisheye detect` and `fisheye run` call it.
+results and the observations); `fisheye detect` and `fisheye run` call it. With an
+ImageArchive (`fisheye run`'s detection cache) it keeps each finished image's result as it
+arrives and skips the images the archive holds, so a killed run resumes.
 """
 
+import contextlib
+import dataclasses
 import functools
+import logging
 import multiprocessing
 import re
 import time
@@ -34,9 +39,16 @@ from pipeline.detect.detector import detect
 from pipeline.detect.imageio import read_green
 from pipeline.errors import InputError, PipelineError
 from pipeline.io import IMAGE_SUFFIXES
-from pipeline.parallel import map_items
+from pipeline.limits import (
+    budget_bytes,
+    check_detection,
+    check_image_header,
+    detection_bytes,
+)
+from pipeline.parallel import WorkerLost, map_items
 from pipeline.workflow.progress import Progress
 
+log = logging.getLogger(__name__)
 UNIDENTIFIED = "unidentified.csv"
 QUALITY_COLUMNS = ("kind", "diameter_px", "axis_ratio", "contrast", "fit_rms", "blur_px")
 SUMMARY_COLUMNS = ("image", "status", "found", "coded", "uncoded", "unmatched", "rejected",
@@ -95,6 +107,7 @@ def process_image(path, job):
         cv2.setNumThreads(1)  # one image per process: no oversubscription
     start = time.perf_counter()
     try:
+        check_image_header(path, job.cfg.camera)  # before decoding: a huge image is refused
         green = read_green(path)
         result = _measure(name, green, job)
     except PipelineError as exc:
@@ -185,6 +198,9 @@ def _read_approximate(path):
     return out
 
 
+LOST = "worker lost"  # the summary status of an image whose process died: retried by a rerun
+
+
 @dataclass(frozen=True)
 class Measurement:
     """The measured block: per-image results (in the images' order) and their observations,
@@ -209,11 +225,13 @@ def _observations(results):
                            uv_sigma[:, :2].copy(), uv_sigma[:, 2:].copy(), extra)
 
 
-def detect_to_folder(cfg, folder, progress=True, reference=None):
+def detect_to_folder(cfg, folder, progress=True, reference=None, archive=None):
     """Run detection over all images of cfg.input.images into `folder`; returns the
     Measurement. Per-image failures are recorded in detections.csv, not raised.
-    `reference`: input.reference when the caller has read it already."""
+    `reference`: input.reference when the caller has read it already. `archive`: an
+    ImageArchive whose images are not measured again and which keeps each new result."""
     folder = Path(folder)
+    check_detection(cfg.camera, cfg.memory_gb)
     images = list_images(cfg.input.images)
     approximate = _read_approximate(cfg.input.approximate) if cfg.input.approximate else None
     if approximate is not None:
@@ -225,16 +243,24 @@ def detect_to_folder(cfg, folder, progress=True, reference=None):
     job = Job(cfg, reference, approximate, str(overlays))
     # Local processes by default, or a Dask cluster (executor: dask); completion order,
     # then back to the images' order for the files.
-    outcomes = {}
+    outcomes = _archived(archive, images)
     work = functools.partial(process_image, job=job)
-    bar = Progress(len(images), "detect") if progress else None
-    for path, res in map_items(work, images, cfg.executor, cfg.jobs, cfg.scheduler):
-        if isinstance(res, Exception):  # a worker that died outright, not a bad image
-            res = ImageResult(Path(path).stem, error=f"{type(res).__name__}: {res}",
-                              summary={"status": "failed"})
-        outcomes[path] = res
-        if bar is not None:
-            bar.step(res.name)
+    bar = Progress(len(images) - len(outcomes), "detect") if progress else None
+    todo = [path for path in images if path not in outcomes]
+    mapped = map_items(work, todo, cfg.executor, cfg.jobs, cfg.scheduler,
+                       memory_per_item=detection_bytes(cfg.camera),
+                       budget=budget_bytes(cfg.memory_gb))
+    with contextlib.closing(mapped):  # an interrupt stops the workers here, not at exit
+        for path, res in mapped:
+            if isinstance(res, Exception):  # a worker that died outright, not a bad image
+                status = LOST if isinstance(res, WorkerLost) else "failed"
+                res = ImageResult(Path(path).stem, error=f"{type(res).__name__}: {res}",
+                                  summary={"status": status})
+            elif archive is not None:
+                archive.store(res.name, dataclasses.asdict(res))
+            outcomes[path] = res
+            if bar is not None:
+                bar.step(res.name)
     results = [outcomes[path] for path in images]
     rows = [r for res in results for r in res.rows]
     io.write_csv(folder / "observations.csv",
@@ -247,3 +273,19 @@ def detect_to_folder(cfg, folder, progress=True, reference=None):
                  ([res.name, *[res.summary.get(c, "") for c in SUMMARY_COLUMNS[1:]]]
                   for res in results))
     return Measurement(tuple(results), _observations(results))
+
+
+def _archived(archive, images):
+    """The archive's results of these images (path -> ImageResult)."""
+    if archive is None:
+        return {}
+    found = {}
+    for path in images:
+        record = archive.load(Path(path).stem)
+        if record is not None:
+            found[path] = ImageResult(**{f.name: record[f.name]
+                                         for f in dataclasses.fields(ImageResult)})
+    if found:
+        log.info("detection: %d of %d images resumed from %s", len(found), len(images),
+                 archive.folder)
+    return found

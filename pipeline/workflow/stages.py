@@ -12,6 +12,8 @@ from pathlib import Path
 
 from pipeline import config, io
 from pipeline.errors import InputError
+from pipeline.limits import check_observation_file
+from pipeline.workflow.archive import ImageArchive
 from pipeline.workflow.cache import StageCache, stage_key
 
 log = logging.getLogger(__name__)
@@ -72,6 +74,7 @@ def measure(cfg, out_dir, force=False, reference=None):
     out_dir = Path(out_dir)
     target = out_dir / "observations.csv"
     if cfg.input.observations and not cfg.input.images:
+        check_observation_file(cfg.input.observations, cfg.memory_gb)  # before reading it
         observations = io.read_observations(cfg.input.observations)
         if Path(cfg.input.observations).resolve() != target.resolve():
             shutil.copyfile(cfg.input.observations, target)
@@ -90,9 +93,17 @@ def measure(cfg, out_dir, force=False, reference=None):
     folder = None if force else cache.lookup("detect", key)
     cached = folder is not None
     if not cached:
-        folder = cache.begin("detect", key)
-        measured = measurement.detect_to_folder(cfg, folder, reference=reference)
-        cache.commit(folder)
+        folder = cache.resume("detect", key)
+        if force:
+            shutil.rmtree(folder / "images", ignore_errors=True)
+        measured = measurement.detect_to_folder(cfg, folder, reference=reference,
+                                                archive=ImageArchive(folder / "images"))
+        lost = [r.name for r in measured.images if r.summary.get("status") == measurement.LOST]
+        if lost:  # not the images' fault: the next run retries them
+            log.warning("detection: %d images lost their worker (first %s); rerun to retry "
+                        "them", len(lost), lost[0])
+        else:
+            cache.commit(folder)
         observations, summary = measured.observations, measured.summary()
     else:
         log.info("detection: cached in %s", folder)

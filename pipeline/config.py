@@ -185,6 +185,15 @@ def _check_range(value, meta, key_path):
             raise ConfigError(f"{key_path}: {short_repr(item)} is above the maximum {meta['max']}")
 
 
+def _yaml_word(value, kind, meta):
+    """A bare `off` / `on` (or no / yes) is a boolean in YAML 1.1: for a word-valued key with
+    such a choice (targets.eccentricity: off) take it as the word the user wrote."""
+    if kind is str and isinstance(value, bool) and meta.get("choices"):
+        word = "on" if value else "off"
+        return word if word in meta["choices"] else value
+    return value
+
+
 def _convert(value, kind, meta, key_path, base_dir):
     origin = typing.get_origin(kind)
     if dataclasses.is_dataclass(kind):
@@ -201,7 +210,7 @@ def _convert(value, kind, meta, key_path, base_dir):
         kind = next(a for a in typing.get_args(kind) if a is not type(None))
         return _convert(value, kind, meta, key_path, base_dir)
     else:
-        value = _check_scalar(value, kind, key_path)
+        value = _check_scalar(_yaml_word(value, kind, meta), kind, key_path)
     _check_range(value, meta, key_path)
     if meta.get("path") and value:
         value = os.path.normpath(Path(base_dir) / value) if not Path(value).is_absolute() \

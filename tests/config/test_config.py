@@ -46,6 +46,18 @@ def test_bad_values_name_the_key(tmp_path, text, message):
         config.load(write(tmp_path, text))
 
 
+@pytest.mark.parametrize("word", ["off", "no", "'off'"])
+def test_a_bare_off_is_the_word_not_a_boolean(tmp_path, word):
+    # YAML 1.1 reads a bare off as false; docs and SPEC write `eccentricity: off`.
+    cfg = config.load(write(tmp_path, f"targets:\n  eccentricity: {word}\n"))
+    assert cfg.targets.eccentricity == "off"
+
+
+def test_a_bare_on_for_a_word_key_is_still_refused(tmp_path):
+    with pytest.raises(ConfigError, match="targets.eccentricity: expected a string, got True"):
+        config.load(write(tmp_path, "targets:\n  eccentricity: on\n"))
+
+
 def test_relative_paths_resolve_against_the_config_file(tmp_path):
     cfg = config.load(write(tmp_path, "input:\n  images: imgs\n  reference: /abs/ref.csv\n"))
     assert cfg.input.images == str(tmp_path / "imgs")

@@ -112,6 +112,16 @@ class OpenCVFit:
         return 2.0 * self.max_incidence_deg
 
 
+def fit_rays(camera, max_incidence_deg, samples):
+    """(OpenCV-frame rays (N, 3), exact pixels (N, 2)) for an export fit; ExportRefused when
+    the field holds too few sensor rays to fit a model."""
+    rays, uv = field_rays(camera, max_incidence_deg, samples)
+    if len(rays) < 50:
+        raise ExportRefused(f"only {len(rays)} sensor rays within {max_incidence_deg:.1f} deg; "
+                            "choose a larger --max-incidence-deg")
+    return to_opencv_frame(rays), uv
+
+
 def _start(camera):
     f = camera.params[0] / camera.pixel_size_mm
     cx, cy = image_mm_to_pixel(camera.params[1:3], camera.width_px, camera.height_px,
@@ -131,11 +141,7 @@ def fit_opencv(camera, model, max_incidence_deg, samples=161):
         raise ValueError(f"unknown OpenCV model {model!r}; valid: {', '.join(MODELS)}")
     if max_incidence_deg >= OPENCV_LIMIT_DEG:
         raise ValueError("OpenCV models need rays below 90 deg")
-    rays, uv = field_rays(camera, max_incidence_deg, samples)
-    if len(rays) < 50:
-        raise ExportRefused(f"only {len(rays)} sensor rays within {max_incidence_deg:.1f} deg; "
-                            "choose a larger --max-incidence-deg")
-    points = to_opencv_frame(rays)
+    points, uv = fit_rays(camera, max_incidence_deg, samples)
     f, cx, cy = _start(camera)
     x0 = np.r_[f, f, cx, cy, np.zeros(N_DIST[model])]
 
@@ -147,7 +153,7 @@ def fit_opencv(camera, model, max_incidence_deg, samples=161):
     K, D = _unpack(solution.x)
     error = np.linalg.norm(project_opencv(model, points, K, D) - uv, axis=-1)
     return OpenCVFit(model, camera.width_px, camera.height_px, K, D, float(max_incidence_deg),
-                     float(np.sqrt(np.mean(error**2))), float(error.max()), len(rays))
+                     float(np.sqrt(np.mean(error**2))), float(error.max()), len(points))
 
 
 def holds_up_to_deg(camera, model, tolerance_px, upper_deg, steps=8, samples=81):

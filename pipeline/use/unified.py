@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from pipeline.use.export import ExportRefused, _start, field_rays, to_opencv_frame
+from pipeline.use.export import ExportRefused, _start, fit_rays, to_opencv_frame
 
 PARAM_NAMES = {"ds": ("xi", "alpha"), "eucm": ("alpha", "beta")}  # Kalibr order, then fu..pv
 START = {"ds": (0.0, 0.55), "eucm": (0.6, 1.0)}
@@ -108,11 +108,7 @@ class UnifiedCamera:
 def fit_unified(camera, model, field_deg, samples=161):
     """Least-squares fit of `model` ("ds" or "eucm") to `camera` over the rays of a
     samples x samples pixel grid up to field_deg incidence."""
-    rays, uv = field_rays(camera, field_deg, samples)
-    if len(rays) < 50:
-        raise ExportRefused(f"only {len(rays)} sensor rays within {field_deg:.1f} deg; "
-                            "choose a larger --max-incidence-deg")
-    points = to_opencv_frame(rays)
+    points, uv = fit_rays(camera, field_deg, samples)
     f, cx, cy = _start(camera)
     scale = 1.0 + START[model][1 if model == "ds" else 0]  # r = f (1 + alpha) tan-ish near axis
     x0 = np.r_[START[model], f * scale, f * scale, cx, cy]
@@ -130,7 +126,7 @@ def fit_unified(camera, model, field_deg, samples=161):
     error = np.linalg.norm(q - uv, axis=-1)
     return UnifiedCamera(model, camera.width_px, camera.height_px, tuple(map(float, x[:2])),
                          tuple(map(float, x[2:])), float(field_deg),
-                         float(np.sqrt(np.mean(error**2))), float(error.max()), len(rays))
+                         float(np.sqrt(np.mean(error**2))), float(error.max()), len(points))
 
 
 def export_unified(camera, model, field_deg, tolerance_px=1.0):

@@ -9,6 +9,7 @@ from pipeline.adjust.normal import linearise
 from pipeline.adjust.prepare import min_points, prepare
 from pipeline.adjust.problem import point_subset, subset_layout, with_parameters
 from pipeline.adjust.results import AdjustmentResult
+from pipeline.adjust.rigid import attach
 from pipeline.adjust.snooping import removable, select
 from pipeline.adjust.solver import levenberg_marquardt
 from pipeline.adjust.statistics import covariance, normalised_residuals
@@ -94,10 +95,12 @@ def _screen_gross_errors(layout, state, settings):
     return subset_layout(layout, ~gross), records
 
 
-def adjust(observations, reference, camera, settings, initial=None):
+def adjust(observations, reference, camera, settings, initial=None, boards=None):
     """Adjust io.Observations against an io.Reference with config.CameraConfig `camera` and
     config.AdjustmentConfig `settings`; `initial` optionally gives start values (a dict as in
-    _start, or an earlier AdjustmentResult). Returns an AdjustmentResult.
+    _start, or an earlier AdjustmentResult); `boards` ({id: board name}) makes the points of
+    those boards rigid bodies of unknown pose (pipeline/adjust/rigid.py; their start values in
+    `reference` must be their layouts rigidly placed). Returns an AdjustmentResult.
 
     Raises InputError for unusable input and ConvergenceError when the iteration fails or the
     geometry cannot determine the unknowns.
@@ -106,12 +109,14 @@ def adjust(observations, reference, camera, settings, initial=None):
     # on busy cores spins (one 370 x 370 Cholesky measured 1 s instead of 1 ms); only the
     # factorisation of a large reduced system takes 2 threads (normal.blas_threads).
     with threadpool_limits(limits=1, user_api="blas"):
-        return _adjust(observations, reference, camera, settings, initial)
+        return _adjust(observations, reference, camera, settings, initial, boards)
 
 
-def _adjust(observations, reference, camera, settings, initial):
+def _adjust(observations, reference, camera, settings, initial, boards=None):
     layout, start, warnings = prepare(observations, reference, camera, settings,
                                       _start(initial))
+    if boards:  # rigid boards: pose unknowns instead of point unknowns (rigid.py)
+        layout, start = attach(layout, start, boards)
 
     def solve(layout, state):
         state, lin, normals, info = levenberg_marquardt(

@@ -24,6 +24,7 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve, lapack
 from threadpoolctl import threadpool_limits
 
+from pipeline.adjust import rigid
 from pipeline.adjust.pairs import index_sum, pair_sums
 from pipeline.errors import ConvergenceError
 from pipeline.orient import geometry
@@ -54,7 +55,10 @@ def linearise(layout, state):
         state.params[a])
     w = 1.0 / layout.sigma_px
     residual = layout.uv_px - uv
-    jr = np.concatenate([d_ext, d_params[:, :, layout.est_index]], axis=2) * w[:, :, None]
+    blocks = [d_ext, d_params[:, :, layout.est_index]]
+    if layout.board_names:  # rigid boards' pose unknowns (pipeline/adjust/rigid.py)
+        blocks.append(rigid.jacobian(layout, state, d_point))
+    jr = np.concatenate(blocks, axis=2) * w[:, :, None]
     jp = d_point * (w * layout.point_free[p][:, None])[:, :, None]
     prior_w = np.where(layout.weighted[:, None], 1.0 / layout.point_sigma_m, 0.0)
     prior_w = np.nan_to_num(prior_w)

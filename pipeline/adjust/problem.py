@@ -11,6 +11,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from pipeline.adjust import rigid
 from pipeline.adjust.pairs import PairPlan, build_plan
 from pipeline.camera import PARAM_INDEX, PARAM_NAMES
 from pipeline.orient.geometry import rotation_from_vector
@@ -42,6 +43,10 @@ class Layout:
     cam_labels: tuple          # (name, image or None) of each camera unknown
     starts: np.ndarray         # (n_images + 1,) first observation of each image
     plan: PairPlan             # image pairs sharing free points (pairs.py)
+    # Rigid boards (pipeline/adjust/rigid.py): board index of each point, -1 none; their pose
+    # unknowns follow the camera parameters in cam_index / cam_labels.
+    point_board: np.ndarray = None
+    board_names: tuple = ()
 
     @property
     def n_images(self):
@@ -154,6 +159,8 @@ def with_parameters(layout, names, interior="common"):
     """The layout estimating only the camera parameters `names` (a start-value stage)."""
     estimated = tuple(n for n in PARAM_NAMES if n in names)
     cam_index, labels = camera_unknowns(interior, estimated, layout.images)
+    if layout.board_names:
+        cam_index, labels = rigid.extend_unknowns(cam_index, labels, layout.board_names)
     return replace(layout, estimated=estimated, interior=interior, cam_index=cam_index,
                    cam_labels=labels)
 
@@ -183,6 +190,7 @@ def point_subset(layout, points):
                    point_free=point_free, point_sigma_m=layout.point_sigma_m[points],
                    point_reference=layout.point_reference[points],
                    in_datum=layout.in_datum[points],
+                   point_board=None if layout.point_board is None else layout.point_board[points],
                    starts=np.searchsorted(obs_image, np.arange(layout.n_images + 1)),
                    plan=build_plan(obs_image, obs_point, point_free, layout.n_images))
 
@@ -200,8 +208,11 @@ class State:
         n = layout.n_images
         ext = step_reduced[:6 * n].reshape(n, 6)
         params = self.params.copy()
-        params[:, layout.est_index] += step_reduced[6 * n:][layout.cam_index]
+        k = len(layout.estimated)
+        params[:, layout.est_index] += step_reduced[6 * n:][layout.cam_index[:, :k]]
         points = self.points + np.where(layout.point_free[:, None], step_points, 0.0)
+        if layout.board_names:
+            points = rigid.moved(layout, self.points, points, step_reduced)
         return State(self.rotation @ rotation_from_vector(ext[:, 3:]), self.centre + ext[:, :3],
                      params, points)
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pipeline.adjust import rigid
 from pipeline.adjust.covariance_json import covariance_json
 from pipeline.adjust.statistics import (
     check_point_differences,
@@ -173,7 +174,10 @@ class AdjustmentResult:
         return out
 
     def _point_std(self):
-        return self.cov.s0 * np.sqrt(np.clip(np.einsum("pii->pi", self.cov.qpp), 0.0, None))
+        std = self.cov.s0 * np.sqrt(np.clip(np.einsum("pii->pi", self.cov.qpp), 0.0, None))
+        if self.layout.board_names:  # points of rigid boards: from their board's pose
+            std = std + rigid.point_std(self.layout, self.state, self.cov)
+        return std
 
     def _check_points(self):
         layout = self.layout
@@ -224,6 +228,7 @@ class AdjustmentResult:
             else np.zeros(3)
         norm = np.hypot(*self.lin.residual_px.T)
         offset = 6 * layout.n_images
+        n_cam = offset + layout.n_cam - 6 * len(layout.board_names)  # not the board poses
         common, per_image = self._interior()
         return Results(
             model=cam.model, mode=settings.mode, interior_mode=settings.interior,
@@ -235,7 +240,8 @@ class AdjustmentResult:
                                            for i in range(3)), layout.roles[p])
                     for p, pid in enumerate(layout.point_ids)},
             object_precision_rms_mm=dict(zip("XYZ", map(float, prec))),
-            correlations=tuple(correlations(self.cov.m, reduced_labels(layout)[offset:], offset)
+            correlations=tuple(correlations(self.cov.m[:n_cam, :n_cam],
+                                            reduced_labels(layout)[offset:n_cam], offset)
                                if layout.n_cam else ()),
             outliers=tuple(self.outliers),
             camera=Sensor(cam.model, cam.width_px, cam.height_px, cam.pixel_size_mm),

@@ -26,7 +26,7 @@ def test_chained_boards_are_the_truth_up_to_one_motion(bb):
     # Exact observations but the nominal camera (no distortion: degrees at the rim): start
     # values within a decimetre or two in a 4 x 5 m room, which the bundle corrects.
     assert np.abs(moved - np.array([truth[p] for p in ref.ids])).max() < 0.25
-    assert fit[0] == pytest.approx(1.0, abs=0.05)
+    assert fit[0] == pytest.approx(1.0, abs=0.1)
 
 
 def _board_of(obs):

@@ -33,6 +33,7 @@ input:
   observations: ""  # observations.csv (image,id,u,v[,su,sv]); relative to this file
   reference: ""  # reference.csv (id,X,Y,Z[,sX,sY,sZ][,role]); without it the block is bootstrapped from its coded targets; relative to this file
   distances: ""  # distances.csv (id1,id2,distance_m[,sd_m]): the scale of a run without input.reference; relative to this file
+  boards: ""  # boards.csv (board,id,x,y[,z]): rigid boards of known layout and unknown pose (printed sheets); without input.reference they carry the block, its frame and its scale; relative to this file
   approximate: ""  # approximate image positions to measure near; relative to this file
   truth: ""  # truth/camera.json of a synthetic block: the report compares the estimates with it; relative to this file
 

@@ -79,6 +79,9 @@ class InputConfig:
                             "block is bootstrapped from its coded targets", path=True)
     distances: str = option("", "distances.csv (id1,id2,distance_m[,sd_m]): the scale of a "
                             "run without input.reference", path=True)
+    boards: str = option("", "boards.csv (board,id,x,y[,z]): rigid boards of known layout and "
+                         "unknown pose (printed sheets); without input.reference they carry "
+                         "the block, its frame and its scale", path=True)
     approximate: str = option("", "approximate image positions to measure near", path=True)
     truth: str = option("", "truth/camera.json of a synthetic block: the report compares the "
                         "estimates with it", path=True)

@@ -133,7 +133,7 @@ SCALARS = ("model", "mode", "interior_mode", "converged", "iterations", "sigma0_
 TAIL = ("datum", "residuals", "n_image_points", "max_incidence_deg", "sigma_px_apriori",
         "variance_factor", "warnings")
 # Optional keys of a run without a survey (docs/unsurveyed.md), kept in Results.survey.
-SURVEY = ("scale", "scale_factor", "distances", "bootstrap", "uncoded")
+SURVEY = ("scale", "scale_factor", "distances", "bootstrap", "uncoded", "boards")
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,6 @@
 """Observation-level blocks of rigid boards (printed sheets) in the paper's room, with truth."""
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,3 +49,14 @@ def board_block(rng, n_boards=8, noise_px=0.0, grid=None, size=(4.0, 5.0, 3.0)):
     layout = BoardLayout.from_rows(np.repeat(names, len(grid)), ids,
                                    np.tile(grid, (n_boards, 1)))
     return BoardBlock(block, layout, poses)
+
+
+def split_coded(observations, coded_every=4):
+    """(coded observations, unidentified discs with provisional ids ?K, their true ids): every
+    coded_every-th target of a board carries a marker, the rest are uncoded dots."""
+    number = np.array([int(p.split(".")[1]) for p in observations.ids])
+    coded = number % coded_every == 0
+    disc = observations.subset(~coded)
+    provisional = tuple(f"?{k}" for k in range(len(disc)))
+    unidentified = dataclasses.replace(disc, ids=provisional)
+    return observations.subset(coded), unidentified, disc.ids

@@ -2,7 +2,8 @@
 and points.csv.
 
 Without input.reference the block is bootstrapped from its observations
-(pipeline.adjust.unsurveyed, docs/unsurveyed.md), scaled by input.distances if given.
+(pipeline.adjust.unsurveyed, docs/unsurveyed.md), scaled by input.distances if given; with
+input.boards it is adjusted on the boards (pipeline.boards.block).
 
 results.json (docs/conventions.md, compact JSON) and points.csv (the adjusted points in the
 reference.csv form) are written atomically beside config.effective.yaml, and only for a
@@ -40,12 +41,20 @@ def main(args):
     observations = io.read_observations(_input(cfg, "observations"))
     reference = io.read_reference(cfg.input.reference) if cfg.input.reference else None
     distances = io.read_distances(cfg.input.distances) \
-        if cfg.input.distances and reference is None else None
+        if cfg.input.distances and reference is None and not cfg.input.boards else None
     out_dir.mkdir(parents=True, exist_ok=True)
     for name in ("results.json", "points.csv"):
         (out_dir / name).unlink(missing_ok=True)
     check_adjustment(len(observations), cfg.memory_gb)
-    if reference is None:  # no survey: bootstrapped from the coded targets, points.csv
+    if reference is None and cfg.input.boards:  # boards of known layout, points.csv
+        from pipeline.boards.block import adjust_on_boards
+        from pipeline.boards.table import read_boards
+
+        outcome = adjust_on_boards(observations, read_boards(cfg.input.boards), cfg.camera,
+                                   cfg.adjustment)
+        result, typed = outcome.result, outcome.results
+        io.write_reference(out_dir / "points.csv", outcome.points)
+    elif reference is None:  # no survey: bootstrapped from the coded targets, points.csv
         from pipeline.adjust.unsurveyed import adjust_unsurveyed
 
         outcome = adjust_unsurveyed(observations, cfg.camera, cfg.adjustment, distances,

@@ -117,7 +117,7 @@ def recovered_field(results):
     ids, xyz, _, _ = results.point_arrays()
     uncoded = np.array([str(p).startswith("u") for p in ids], bool)
     centres = np.array([results.exterior(n)[:3] for n in results.images]).reshape(-1, 3)
-    unit = "m" if results.survey.get("scale") == "distances" else "arbitrary unit"
+    unit = "m" if results.survey.get("scale") in ("distances", "boards") else "arbitrary unit"
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.8))
     for ax, (i, j, name) in zip(axes, ((0, 1, "plan"), (0, 2, "elevation"))):
         for sel, colour, label in ((~uncoded, "tab:blue", "coded"),

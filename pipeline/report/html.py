@@ -73,9 +73,13 @@ def _summary(results):
     survey = results.survey  # a run without a survey (pipeline.adjust.unsurveyed)
     if survey:
         factor = survey.get("scale_factor")
-        rows.append(("scale", "arbitrary (no reference, no distances)" if factor is None else
-                     f"from {len(survey['distances'])} distance(s): factor "
-                     f"{factor['value']:.6g} +/- {factor['std']:.2g}"))
+        if survey.get("scale") == "boards":
+            rows.append(("scale", f"from the layouts of {len(survey['boards']['boards'])} "
+                         f"board(s); frame of board {survey['boards']['datum']}"))
+        else:
+            rows.append(("scale", "arbitrary (no reference, no distances)" if factor is None
+                         else f"from {len(survey['distances'])} distance(s): factor "
+                         f"{factor['value']:.6g} +/- {factor['std']:.2g}"))
     check = results.check_points
     if check and check.get("n"):
         rows.append(("check points RMS dX, dY, dZ",

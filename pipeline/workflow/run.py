@@ -154,7 +154,9 @@ def _run(cfg, out_dir, force, summary, compare):
     remove_outputs(out_dir, also=("observations.csv",), keep=_inputs(cfg))
     config.dump(cfg, out_dir / "config.effective.yaml")
     reference = stages.read_reference(cfg, required=False)
-    stages.read_distances(cfg, reference)  # bad distances.csv fails before detection
+    boards = stages.read_boards(cfg, reference)  # bad boards.csv fails before detection
+    if boards is None:
+        stages.read_distances(cfg, reference)  # bad distances.csv fails before detection
     measured = stages.measure(cfg, out_dir, force, reference)
     summary.image_failures = [row for row in measured.summary if row.get("status") != "ok"]
     for row in summary.image_failures:
@@ -164,7 +166,12 @@ def _run(cfg, out_dir, force, summary, compare):
     log.info("%d observations in %d images%s", len(obs), summary.images,
              " (detection cached)" if measured.cached else "")
     check_adjustment(len(obs), cfg.memory_gb)
-    if reference is None:  # no survey: bootstrap, free network, scale; writes points.csv
+    if boards is not None:  # boards: rigid layouts of unknown pose; writes points.csv
+        outcome = stages.adjust_on_boards(obs, boards, cfg, out_dir, measured.unidentified)
+        results, reference = outcome.results, outcome.points
+        obs = adjusted_obs = outcome.observations
+        summary.observations = len(obs)
+    elif reference is None:  # no survey: bootstrap, free network, scale; writes points.csv
         outcome = stages.adjust_unsurveyed(obs, cfg, out_dir, measured.unidentified)
         results, reference = outcome.results, outcome.points
         obs, adjusted_obs = outcome.observations, outcome.adjusted

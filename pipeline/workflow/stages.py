@@ -67,6 +67,35 @@ def adjust_unsurveyed(observations, cfg, out_dir, unidentified=None):
     return outcome
 
 
+def read_boards(cfg, reference):
+    """input.boards as a BoardLayout (None when not set); with a reference it is not used."""
+    if not cfg.input.boards:
+        return None
+    if reference is not None:
+        log.warning("input.boards not used: input.reference gives the target coordinates")
+        return None
+    from pipeline.boards.table import read_boards as read
+
+    return read(cfg.input.boards)
+
+
+def adjust_on_boards(observations, boards, cfg, out_dir, unidentified=None):
+    """The adjustment on boards (its Results in .results); writes points.csv and, when
+    uncoded dots were named, their observations into observations.csv."""
+    from pipeline.boards.block import adjust_on_boards as solve
+
+    if cfg.input.distances:
+        log.warning("input.distances not used: the boards give the scale")
+    outcome = solve(observations, boards, cfg.camera, cfg.adjustment, unidentified=unidentified,
+                    match_gate=cfg.targets.match_gate)
+    if outcome.observations is not observations:
+        io.write_observations(Path(out_dir) / "observations.csv", outcome.observations)
+    io.write_reference(Path(out_dir) / "points.csv", outcome.points)
+    log.info("boards: %d boards in the frame of board %s; points.csv with %d points",
+             len(outcome.start.poses), outcome.start.datum, len(outcome.points.ids))
+    return outcome
+
+
 def measure(cfg, out_dir, force=False, reference=None):
     """Observations of the run: from input.observations, else by detection (cached).
     `reference`: input.reference already read by the caller (detection identifies with it;

@@ -1,0 +1,97 @@
+"""Calibration on boards (input.boards, no reference): start, rigid-board bundle, dots, scale.
+
+coded targets (identified by their markers) on boards of known layout -> pipeline.boards.start
+(images resected on boards, boards chained into the datum board's frame) -> the bundle with
+every other board a rigid body of unknown pose (pipeline/adjust/rigid.py) -> with discs that
+carry no id, each board's uncoded dots named through the adjusted block
+(pipeline.boards.identify) and the bundle again with them. The layouts are in metres, so the
+block is: results.json says "scale": "boards". Targets on no board (loose coded targets) are
+tie points.
+"""
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.adjust.engine import adjust
+from pipeline.adjust.unsurveyed import RMS_FLOOR_PX, points_table
+from pipeline.boards.identify import board_poses, name_dots, placed, with_named
+from pipeline.boards.start import board_start
+from pipeline.errors import InputError
+from pipeline.io import Reference
+from pipeline.results import Results
+
+
+@dataclass(frozen=True)
+class OnBoards:
+    results: Results       # with survey: "scale" "boards", "boards" (docs/unsurveyed.md)
+    points: Reference      # points.csv
+    result: object         # the final AdjustmentResult
+    start: object          # the pipeline.boards.start.BoardStart
+    observations: object   # the input plus the named uncoded dots (observations.csv)
+
+
+def _settings(settings):
+    if settings.mode != "bundle":
+        raise InputError("adjustment.mode resection needs input.reference; with input.boards "
+                         "use mode bundle")
+    # The datum is the datum board (its layout fixed); adjustment.datum does not apply.
+    return dataclasses.replace(settings, datum="control")
+
+
+def _reference(layout, poses, datum):
+    ids, xyz = placed(layout, poses)
+    board = {p: b for p, b in zip(layout.ids, layout.board)}
+    roles = tuple("control" if board[p] == datum else "tie" for p in ids)
+    return Reference(ids, xyz, np.full((len(ids), 3), np.nan), roles)
+
+
+def _summary(start, result, poses, layout, named):
+    used = set(result.point_ids)
+    boards = {}
+    for name in layout.names:
+        ids, _ = layout.of(name)
+        entry = {"images": len(start.images.get(name, ())),
+                 "targets_adjusted": sum(p in used for p in ids), "targets": len(ids)}
+        if name in poses:
+            entry["rotation"] = [[float(x) for x in row] for row in poses[name][0]]
+            entry["translation_m"] = [float(x) for x in poses[name][1]]
+        boards[name] = entry
+    out = {"datum": start.datum, "boards": boards, "left_out": list(start.left_out)}
+    if named is not None:
+        out["dots_named"] = named
+    return out
+
+
+def adjust_on_boards(observations, layout, camera_cfg, settings, unidentified=None,
+                     match_gate=4.0, rng=None):
+    """OnBoards of io.Observations on a boards.table.BoardLayout with the nominal
+    config.CameraConfig and config.AdjustmentConfig; `unidentified` (observations form,
+    provisional ids) are discs without id, named through the boards after the first bundle
+    with a gate of match_gate x its residual RMS (at least RMS_FLOOR_PX)."""
+    settings = _settings(settings)
+    start = board_start(observations, layout, camera_cfg, rng=rng)
+    result = adjust(observations, start.reference, camera_cfg, settings, boards=start.rigid)
+    poses, named = board_poses(result, layout), None
+    if unidentified is not None and len(unidentified):
+        rms = float(np.sqrt(np.mean(np.sum(result.residuals_px**2, axis=1))))
+        gate = match_gate * max(rms, RMS_FLOOR_PX)
+        known = set(zip(observations.images, observations.ids))
+        found = name_dots(result, layout, poses, unidentified, known, camera_cfg, gate)
+        named = {"discs": len(unidentified), "named": len(found.ids),
+                 "ambiguous_left": found.n_ambiguous, "gate_px": gate}
+        if len(found.ids):
+            observations = with_named(observations, unidentified, found)
+            reference = _reference(layout, poses, start.datum)
+            result = adjust(observations, reference, camera_cfg, settings, initial=result,
+                            boards=start.rigid)
+            poses = board_poses(result, layout)
+    typed = result.results()
+    data = typed.to_json()
+    data.pop("check_points", None)  # the datum board's layout is no independent check
+    data["scale"] = "boards"
+    data["boards"] = _summary(start, result, poses, layout, named)
+    results = dataclasses.replace(Results.from_json(data, "board results"),
+                                  residual_table=typed.residual_table)
+    return OnBoards(results, points_table(data), result, start, observations)

@@ -52,3 +52,43 @@ def test_scale_and_camera_from_the_boards(run):
     ratio = np.linalg.norm(xyz[i] - xyz[j], axis=1)[far] / np.linalg.norm(t[i] - t[j], axis=1)[far]
     assert abs(np.median(ratio) - 1.0) < 1e-4
     assert set(data["boards"]["boards"]) == set(bb.layout.names)
+
+
+def _write(tmp_path, bb, boards_text=None):
+    from pipeline import io
+    from pipeline.boards.table import write_boards
+
+    io.write_observations(tmp_path / "observations.csv", bb.block.observations)
+    if boards_text is None:
+        write_boards(tmp_path / "boards.csv", bb.layout)
+    else:
+        (tmp_path / "boards.csv").write_text(boards_text)
+    config = tmp_path / "config.yaml"
+    config.write_text("camera: {model: equisolid, c_mm: 9.6}\n"
+                      "input: {observations: observations.csv, boards: boards.csv}\n"
+                      "output: {dir: out}\n", encoding="utf-8")
+    return config
+
+
+def test_fisheye_adjust_on_boards_writes_results_and_points(tmp_path, capsys):
+    import json
+
+    from pipeline.cli import main
+
+    bb = board_block(np.random.default_rng(2), noise_px=0.1, n_boards=5)
+    assert main(["adjust", str(_write(tmp_path, bb))]) == 0
+    out = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert out["scale"] == "boards" and out["boards"]["datum"] in bb.layout.names
+    assert 0.085 < out["sigma0_px"] < 0.115
+    points = (tmp_path / "out" / "points.csv").read_text().splitlines()
+    assert len(points) == 1 + len(out["points"])
+
+
+def test_fisheye_adjust_bad_boards_exits_2(tmp_path, capsys):
+    from pipeline.cli import main
+
+    bb = board_block(np.random.default_rng(2), n_boards=2)
+    text = "board,id,x,y\nA,S1.0,0,0\nA,S1.1,1,0\nB,S1.1,0,1\n"
+    assert main(["adjust", str(_write(tmp_path, bb, text))]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "boards.csv:4: id 'S1.1' is in boards 'A' and 'B'" in err and "\n" not in err

@@ -17,7 +17,7 @@ import numpy as np
 from pipeline.errors import ConfigError, InputError
 
 PAGES_MM = {"A4": (210.0, 297.0), "A3": (297.0, 420.0), "A2": (420.0, 594.0),
-            "letter": (215.9, 279.4)}
+            "A1": (594.0, 841.0), "A0": (841.0, 1189.0), "letter": (215.9, 279.4)}
 MARGIN_MM = 8.0
 HEADER_MM = 8.0
 FOOTER_MM = 14.0

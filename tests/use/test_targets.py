@@ -97,3 +97,35 @@ def test_unknown_dictionary_is_a_config_error(tmp_path, capsys):
     config = _config(tmp_path, "targets:\n  dictionary: DICT_9X9_1\n")
     assert cli_main(["targets", str(config), "--out", str(tmp_path / "o")]) == 2
     assert "not a cv2.aruco dictionary" in capsys.readouterr().err
+
+
+def test_board_sheets_hold_40_targets_and_boards_csv_is_what_is_printed(tmp_path):
+    from pipeline.boards.table import read_boards
+
+    dpi = 200.0
+    out = tmp_path / "boards"
+    assert cli_main(["targets", str(_config(tmp_path, "targets: {}\n")), "--out", str(out),
+                     "--dpi", str(dpi), "--board", "2"]) == 0
+    layout = read_boards(out / "boards.csv")
+    assert layout.names == ("B1", "B2")
+    coded_ids = [p for p in layout.ids if p.isdigit()]
+    assert len(set(coded_ids)) == len(coded_ids)  # no marker twice over the pages
+    dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_250)
+    detector = cv2.aruco.ArucoDetector(dictionary)
+    d_mm = 8.0  # A4 at the default d = 20 mm would hold 6 targets: the sheet's d is smaller
+    for k, name in enumerate(layout.names):
+        ids, xyz = layout.of(name)
+        assert len(ids) >= 40
+        gray = np.asarray(Image.open(out / f"boards_p{k + 1:02d}.png").convert("L"))
+        corners, found, _ = detector.detectMarkers(gray)
+        assert sorted(str(i) for i in found.ravel()) == sorted(p for p in ids if p.isdigit())
+        # boards.csv: board frame, origin at the page centre, y up, metres.
+        for pid, (x, y, _) in zip(ids, xyz):
+            u = round((x * 1000 + 105.0) / MM * dpi - 0.5)
+            v = round((148.5 - y * 1000) / MM * dpi - 0.5)
+            d_px = d_mm * dpi / MM
+            assert abs(_measure_disc(gray, u, v, d_px, True) - d_px) < 1.0, pid
+        # Every dot has a coded target within 3 grid pitches.
+        coded = np.array([p.isdigit() for p in ids])
+        gap = np.linalg.norm(xyz[~coded, None] - xyz[None, coded], axis=-1).min(1)
+        assert gap.max() <= 3 * 3 * d_mm / 1000 * np.sqrt(2) + 1e-9

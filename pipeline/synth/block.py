@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from pipeline.boards.table import write_boards
 from pipeline.config import RunConfig, build, to_dict
 from pipeline.io import atomic_write, write_csv, write_json, write_observations
 from pipeline.synth.render import render_linear
@@ -53,7 +54,8 @@ def run_config(scene):
         "targets": to_dict(cfg.targets),
         "input": {"images": "images",
                   **({"reference": "reference.csv"} if cfg.survey.reference else {}),
-                  **({"distances": "distances.csv"} if cfg.survey.distances else {})},
+                  **({"distances": "distances.csv"} if cfg.survey.distances else {}),
+                  **({"boards": "boards.csv"} if cfg.survey.sheets else {})},
         "adjustment": {"mode": "bundle",
                        "interior": "per_image_io" if cfg.camera.drift else "common"},
         "output": {"dir": "out"},
@@ -92,6 +94,9 @@ def write_truth(scene, out_dir):
     (out / "reference.csv").unlink(missing_ok=True)  # a block without survey has none
     write_csv(reference, ["id", "X", "Y", "Z", "role"],
               ([t.ids[j], *t.centre_m[j], t.roles[j]] for j in range(len(t))))
+    (out / "boards.csv").unlink(missing_ok=True)
+    if scene.boards is not None:
+        write_boards(out / "boards.csv", scene.boards)
     if survey.distances:
         write_csv(out / "distances.csv", ["id1", "id2", "distance_m", "sd_m"],
                   ([t.ids[i], t.ids[j], float(np.linalg.norm(t.centre_m[i] - t.centre_m[j])),

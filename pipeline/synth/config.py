@@ -100,6 +100,11 @@ class SurveyConfig:
                             min=0)
     distance_sd_m: float = option(0.0001, "sd_m of the taped distances (the distances "
                                   "themselves are exact)", min=1e-9, unit="m")
+    sheets: int = option(0, "board sheets of `fisheye targets --board` at random poses on the "
+                         "walls and the floor instead of the layout's targets, with boards.csv "
+                         "named in the run config (targets.dot_diameter_m: the sheets' d)",
+                         min=0, max=40)
+    sheet_page: str = option("A4", "page of the board sheets (A4 .. A0, letter or WxH mm)")
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,7 @@ Targets lie on the ceiling and walls where rays from the central upward station 
 from its edges and at least `layout.gap` d from its neighbours.
 """
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -243,6 +244,7 @@ class Scene:
     image_params: np.ndarray
     fov_half_rad: float
     fold_radius_mm: float
+    boards: object = None  # the BoardLayout of survey.sheets (boards.csv), else None
 
     @property
     def image_names(self):
@@ -257,8 +259,25 @@ class Scene:
         return Camera(cam.model, cam.width_px, cam.height_px, cam.pixel_size_mm, params)
 
 
+def _sheets(cfg, room, texture):
+    """Targets of survey.sheets board sheets and their BoardLayout (pipeline/synth/sheets.py)."""
+    from pipeline.synth.sheets import sheet_pages, sheet_targets
+
+    pages = sheet_pages(cfg.survey, cfg.targets.dot_diameter_m, texture.n_markers)
+    arrays, layout = sheet_targets(room, pages, np.random.default_rng([cfg.seed, 2]))
+    ids, centre, u, v, n, faces, markers = arrays
+    return Targets(ids, centre, u, v, n, faces, markers, np.full(len(ids), np.nan),
+                   ("control",) * len(ids)), layout
+
+
 def build_scene(cfg):
     """The Scene of a SynthConfig: room, targets, stations and truth cameras."""
+    if cfg.survey.sheets:  # the sheets' targets are smaller: d of the whole block
+        from pipeline.synth.sheets import sheet_d_m
+
+        d = sheet_d_m(cfg.survey, cfg.targets.dot_diameter_m)
+        cfg = dataclasses.replace(cfg, targets=dataclasses.replace(cfg.targets,
+                                                                   dot_diameter_m=d))
     room = Room.from_config(cfg.room)
     texture = TargetTexture(cfg.targets, cfg.room.reflectance)
     stations = make_stations(cfg)
@@ -267,10 +286,15 @@ def build_scene(cfg):
             np.any(np.array([s.position_m for s in stations]) >= hi):
         raise ConfigError("stations: a station lies outside the room; lower stations.offset, "
                           "height_m or height_step_m")
-    targets = _targets(cfg, room, texture, stations[0].position_m)
+    boards = None
+    if cfg.survey.sheets:
+        targets, boards = _sheets(cfg, room, texture)
+    else:
+        targets = _targets(cfg, room, texture, stations[0].position_m)
     values = {name: getattr(cfg.camera, name) for name in PARAM_NAMES if name != "c"}
     params = parameter_vector(values, c=truth_principal_distance(cfg.camera))
     image_params = np.repeat(params[None], len(stations), axis=0)
     image_params[:, [PARAM_INDEX[n] for n in ("c", "x0", "y0")]] += _drift(cfg, len(stations))
     return Scene(cfg, room, targets, stations, texture, params, image_params,
-                 float(np.radians(cfg.camera.field_of_view_deg / 2)), fold_radius_mm(params))
+                 float(np.radians(cfg.camera.field_of_view_deg / 2)), fold_radius_mm(params),
+                 boards)

@@ -22,7 +22,7 @@ from pipeline.errors import InputError
 from pipeline.io import Reference
 from pipeline.orient.resection import robust_resection
 
-MIN_POINTS = 5          # targets of a board an image needs for a resection on it
+MIN_POINTS = 4          # targets of a board an image needs for a resection on it (P3P + 1)
 GATE = 0.05             # RANSAC gate of the board resections, of the sensor diagonal
 
 

@@ -206,7 +206,10 @@ def target_boxes(scene, index, window):
     margin = 3.0 + 2.0 * scene.config.render.chromatic_aberration * np.hypot(
         cam_cfg.width_px, cam_cfg.height_px)
     boxes = []
-    for j in np.flatnonzero(facing > 0):
+    # Coded targets first: on a board sheet a coded target's extent (its marker's width)
+    # reaches over the squares of the dots beside it, which must be painted over it.
+    front = np.flatnonzero(facing > 0)
+    for j in front[np.argsort(~t.coded[front], kind="stable")]:
         u_half, v_min, v_max = texture.extent(bool(t.coded[j]))
         u_half, v_mid, v_half = u_half + 0.5, (v_min + v_max) / 2, (v_max - v_min) / 2 + 0.5
         outline = np.concatenate([np.stack([s * u_half, np.full_like(s, v_mid + e * v_half)], -1)

@@ -84,8 +84,12 @@ def adjust_on_boards(observations, layout, camera_cfg, settings, unidentified=No
         if len(found.ids):
             observations = with_named(observations, unidentified, found)
             reference = _reference(layout, poses, start.datum)
+            # Every board with a pose now, also one that no image resected on but whose
+            # coded targets the first bundle intersected as tie points.
+            rigid = {p: b for p, b in zip(layout.ids, layout.board)
+                     if b in poses and b != start.datum}
             result = adjust(observations, reference, camera_cfg, settings, initial=result,
-                            boards=start.rigid)
+                            boards=rigid)
             poses = board_poses(result, layout)
     typed = result.results()
     data = typed.to_json()

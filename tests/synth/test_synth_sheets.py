@@ -79,3 +79,13 @@ def test_the_sheet_block_calibrates_on_its_boards(sheet_block):
         entry = data["interior"]["common"][name]
         assert abs(entry["value"] - scene.params[k]) < 4 * entry["std"], name
     assert data["scale"] == "boards"
+
+
+def test_coded_targets_are_painted_before_the_dots_beside_them(sheet_block):
+    from pipeline.synth.render import full_window, target_boxes
+
+    _, scene = sheet_block
+    boxes = target_boxes(scene, 1, full_window(scene))
+    coded = scene.targets.coded[[b[0] for b in boxes]]
+    assert coded.any() and (~coded).any()
+    assert not (np.diff(coded.astype(int)) > 0).any()  # no coded target after a dot

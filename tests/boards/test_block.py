@@ -92,3 +92,15 @@ def test_fisheye_adjust_bad_boards_exits_2(tmp_path, capsys):
     assert main(["adjust", str(_write(tmp_path, bb, text))]) == 2
     err = capsys.readouterr().err.strip()
     assert "boards.csv:4: id 'S1.1' is in boards 'A' and 'B'" in err and "\n" not in err
+
+
+def test_fisheye_run_checks_boards_csv_before_detection(tmp_path, capsys):
+    from pipeline.cli import main
+
+    (tmp_path / "images").mkdir()
+    (tmp_path / "boards.csv").write_text("board,id,x,y\nA,1,0,0\nA,2,1,0\n")
+    config = tmp_path / "config.yaml"
+    config.write_text("input: {images: images, boards: boards.csv}\noutput: {dir: out}\n")
+    assert main(["run", str(config)]) == 2
+    err = capsys.readouterr().err
+    assert "board 'A' has 2 id(s); a board needs at least 3" in err

@@ -4,7 +4,9 @@ A folder is trusted only with its DONE marker; one without it is an interrupted 
 `resume` continues (the detection keeps each finished image in an archive inside it).
 
 A key covers the settings (as a canonical JSON text) and the input files by name, size and
-content hash, so editing only adjustment settings leaves the detection cache valid.
+content hash, so editing only adjustment settings leaves the detection cache valid. It covers
+the code too (`code_digest` of the stage's modules), so an upgraded detector never serves the
+measurements of the old one.
 """
 
 import hashlib
@@ -20,6 +22,19 @@ def file_digest(path, chunk=1 << 20):
     with open(path, "rb") as handle:
         while block := handle.read(chunk):
             digest.update(block)
+    return digest.hexdigest()
+
+
+def code_digest(*modules):
+    """A hex digest of the source of these modules and packages (every .py file below a
+    package), in a stable order: part of a stage key."""
+    digest = hashlib.sha256()
+    for module in modules:
+        root = Path(module.__file__)
+        paths = sorted(root.parent.rglob("*.py")) if root.name == "__init__.py" else [root]
+        for path in paths:
+            digest.update(path.name.encode())
+            digest.update(path.read_bytes())
     return digest.hexdigest()
 
 

@@ -14,7 +14,7 @@ from pipeline import config, io
 from pipeline.errors import InputError
 from pipeline.limits import check_observation_file
 from pipeline.workflow.archive import ImageArchive
-from pipeline.workflow.cache import StageCache, stage_key
+from pipeline.workflow.cache import StageCache, code_digest, stage_key
 
 log = logging.getLogger(__name__)
 
@@ -87,7 +87,8 @@ def measure(cfg, out_dir, force=False, reference=None):
     files = [*images, *(p for p in (cfg.input.reference, cfg.input.approximate) if p)]
     targets = config.to_dict(cfg.targets)
     targets.pop("eccentricity")  # an adjustment setting: changing it keeps the detection
-    settings = {"camera": config.to_dict(cfg.camera), "targets": targets}
+    settings = {"camera": config.to_dict(cfg.camera), "targets": targets,
+                "code": _detection_code()}
     cache = StageCache(out_dir / ".cache")
     key = stage_key("detect", settings, files)
     folder = None if force else cache.lookup("detect", key)
@@ -121,6 +122,15 @@ def measure(cfg, out_dir, force=False, reference=None):
         raise InputError(f"no target was identified in any image of input.images ({reasons}); "
                          f"see {folder / 'detections.csv'}")
     return Measured(observations, target, overlays, summary, cached, unidentified)
+
+
+def _detection_code():
+    """The detection stage's code, so that a changed detector or matcher measures again."""
+    import pipeline.detect
+    import pipeline.match
+    from pipeline.workflow import measure as measurement
+
+    return code_digest(pipeline.detect, pipeline.match, measurement, io)
 
 
 def _image_summary(folder):

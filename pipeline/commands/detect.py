@@ -1,7 +1,8 @@
 """`fisheye detect CONFIG [--out DIR]`: every image of input.images -> observations.csv.
 
 The files are those of pipeline.workflow.measure: observations.csv, detections.csv and
-overlays/ in the output folder.
+overlays/ in the output folder. Each finished image is kept in out/.cache/detect-<key>/images
+(the archive `fisheye run` uses), so a rerun after an interruption measures only what is left.
 """
 
 import sys
@@ -24,11 +25,17 @@ def _line(res):
 
 
 def main(args):
+    from pipeline.workflow.archive import ImageArchive
+    from pipeline.workflow.cache import StageCache
     from pipeline.workflow.measure import detect_to_folder
+    from pipeline.workflow.stages import detection_key
 
     cfg = config.load(args.config)
     out = Path(args.out) if args.out else Path(cfg.output.dir)
-    measurement = detect_to_folder(cfg, out)
+    if not cfg.input.images:
+        raise InputError("config input: set images (a folder or glob) to detect targets in")
+    kept = StageCache(out / ".cache").resume("detect", detection_key(cfg))
+    measurement = detect_to_folder(cfg, out, archive=ImageArchive(kept / "images"))
     for res in measurement.images:
         if res.error:
             print(f"{res.name}: FAILED: {res.error}", file=sys.stderr)

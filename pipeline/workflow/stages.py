@@ -83,14 +83,8 @@ def measure(cfg, out_dir, force=False, reference=None):
         raise InputError("config input: set images (a folder or glob) or observations (a csv)")
     from pipeline.workflow import measure as measurement
 
-    images = measurement.list_images(cfg.input.images)
-    files = [*images, *(p for p in (cfg.input.reference, cfg.input.approximate) if p)]
-    targets = config.to_dict(cfg.targets)
-    targets.pop("eccentricity")  # an adjustment setting: changing it keeps the detection
-    settings = {"camera": config.to_dict(cfg.camera), "targets": targets,
-                "code": _detection_code()}
     cache = StageCache(out_dir / ".cache")
-    key = stage_key("detect", settings, files)
+    key = detection_key(cfg)
     folder = None if force else cache.lookup("detect", key)
     cached = folder is not None
     if not cached:
@@ -122,6 +116,20 @@ def measure(cfg, out_dir, force=False, reference=None):
         raise InputError(f"no target was identified in any image of input.images ({reasons}); "
                          f"see {folder / 'detections.csv'}")
     return Measured(observations, target, overlays, summary, cached, unidentified)
+
+
+def detection_key(cfg):
+    """The detection cache key: camera and target settings, the images, reference and
+    approximate files, and the detection code."""
+    from pipeline.workflow import measure as measurement
+
+    images = measurement.list_images(cfg.input.images)
+    files = [*images, *(p for p in (cfg.input.reference, cfg.input.approximate) if p)]
+    targets = config.to_dict(cfg.targets)
+    targets.pop("eccentricity")  # an adjustment setting: changing it keeps the detection
+    settings = {"camera": config.to_dict(cfg.camera), "targets": targets,
+                "code": _detection_code()}
+    return stage_key("detect", settings, files)
 
 
 def _detection_code():

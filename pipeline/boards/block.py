@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.adjust import eccentricity
 from pipeline.adjust.engine import adjust
 from pipeline.adjust.unsurveyed import RMS_FLOOR_PX, points_table
 from pipeline.boards.identify import board_poses, name_dots, placed, with_named
@@ -30,6 +31,7 @@ class OnBoards:
     result: object         # the final AdjustmentResult
     start: object          # the pipeline.boards.start.BoardStart
     observations: object   # the input plus the named uncoded dots (observations.csv)
+    adjusted: object       # those observations as adjusted (eccentricity-corrected if it was)
 
 
 def _settings(settings):
@@ -64,12 +66,47 @@ def _summary(start, result, poses, layout, named):
     return out
 
 
+def reference_of(result):
+    """The adjusted points of an AdjustmentResult as start values (roles as adjusted)."""
+    layout = result.layout
+    return Reference(layout.point_ids, result.points_m,
+                     np.full((layout.n_points, 3), np.nan), layout.roles)
+
+
+def rigid_of(layout, poses, datum):
+    """{id: board} of every board with a pose but the datum board."""
+    return {p: b for p, b in zip(layout.ids, layout.board) if b in poses and b != datum}
+
+
+def _with_eccentricity(observations, reference, camera_cfg, settings, diameter_m, result,
+                       rigid):
+    """pipeline.adjust.eccentricity.adjust_with_eccentricity with rigid boards: the measured
+    centres corrected from the converged geometry and the block adjusted again, until no
+    correction changes by more than its TOL_PX (at most MAX_ROUNDS more adjustments)."""
+    applied = np.zeros((len(observations), 2))
+    rounds = 0
+    while True:
+        now = eccentricity.eccentricity_offsets(result, observations, diameter_m)
+        change = float(np.abs(now.offsets_px - applied).max()) if len(observations) else 0.0
+        if (rounds and change < eccentricity.TOL_PX) or rounds == eccentricity.MAX_ROUNDS:
+            break
+        applied, corrected = now.offsets_px, now.valid
+        result = adjust(eccentricity.corrected_observations(observations, applied), reference,
+                        camera_cfg, settings, initial=result, boards=rigid)
+        rounds += 1
+    return result, eccentricity.EccentricityCorrection(
+        applied, corrected, now.normals.counts(), rounds, change, float(diameter_m),
+        eccentricity.measured_diameter_m(observations, now, diameter_m))
+
+
 def adjust_on_boards(observations, layout, camera_cfg, settings, unidentified=None,
-                     match_gate=4.0, rng=None):
+                     match_gate=4.0, rng=None, targets=None):
     """OnBoards of io.Observations on a boards.table.BoardLayout with the nominal
     config.CameraConfig and config.AdjustmentConfig; `unidentified` (observations form,
     provisional ids) are discs without id, named through the boards after the first bundle
-    with a gate of match_gate x its residual RMS (at least RMS_FLOOR_PX)."""
+    with a gate of match_gate x its residual RMS (at least RMS_FLOOR_PX). With
+    config.TargetsConfig `targets` the final bundle corrects the eccentricity of the discs
+    (targets.eccentricity auto; the layouts are in metres, so d means what it says)."""
     settings = _settings(settings)
     start = board_start(observations, layout, camera_cfg, rng=rng)
     result = adjust(observations, start.reference, camera_cfg, settings, boards=start.rigid)
@@ -86,16 +123,20 @@ def adjust_on_boards(observations, layout, camera_cfg, settings, unidentified=No
             reference = _reference(layout, poses, start.datum)
             # Every board with a pose now, also one that no image resected on but whose
             # coded targets the first bundle intersected as tie points.
-            rigid = {p: b for p, b in zip(layout.ids, layout.board)
-                     if b in poses and b != start.datum}
             result = adjust(observations, reference, camera_cfg, settings, initial=result,
-                            boards=rigid)
+                            boards=rigid_of(layout, poses, start.datum))
             poses = board_poses(result, layout)
-    typed = result.results()
+    correction, adjusted = None, observations
+    if targets is not None and eccentricity.enabled(targets, settings):
+        result, correction = _with_eccentricity(observations, reference_of(result), camera_cfg,
+                                                settings, targets.dot_diameter_m, result,
+                                                rigid_of(layout, poses, start.datum))
+        adjusted = eccentricity.corrected_observations(observations, correction.offsets_px)
+    typed = eccentricity.with_eccentricity(result, correction)
     data = typed.to_json()
     data.pop("check_points", None)  # the datum board's layout is no independent check
     data["scale"] = "boards"
     data["boards"] = _summary(start, result, poses, layout, named)
     results = dataclasses.replace(Results.from_json(data, "board results"),
                                   residual_table=typed.residual_table)
-    return OnBoards(results, points_table(data), result, start, observations)
+    return OnBoards(results, points_table(data), result, start, observations, adjusted)

@@ -51,7 +51,7 @@ def main(args):
         from pipeline.boards.table import read_boards
 
         outcome = adjust_on_boards(observations, read_boards(cfg.input.boards), cfg.camera,
-                                   cfg.adjustment)
+                                   cfg.adjustment, targets=cfg.targets)
         result, typed = outcome.result, outcome.results
         io.write_reference(out_dir / "points.csv", outcome.points)
     elif reference is None:  # no survey: bootstrapped from the coded targets, points.csv

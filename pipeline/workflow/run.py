@@ -169,7 +169,7 @@ def _run(cfg, out_dir, force, summary, compare):
     if boards is not None:  # boards: rigid layouts of unknown pose; writes points.csv
         outcome = stages.adjust_on_boards(obs, boards, cfg, out_dir, measured.unidentified)
         results, reference = outcome.results, outcome.points
-        obs = adjusted_obs = outcome.observations
+        obs, adjusted_obs = outcome.observations, outcome.adjusted
         summary.observations = len(obs)
     elif reference is None:  # no survey: bootstrap, free network, scale; writes points.csv
         outcome = stages.adjust_unsurveyed(obs, cfg, out_dir, measured.unidentified)

@@ -87,7 +87,7 @@ def adjust_on_boards(observations, boards, cfg, out_dir, unidentified=None):
     if cfg.input.distances:
         log.warning("input.distances not used: the boards give the scale")
     outcome = solve(observations, boards, cfg.camera, cfg.adjustment, unidentified=unidentified,
-                    match_gate=cfg.targets.match_gate)
+                    match_gate=cfg.targets.match_gate, targets=cfg.targets)
     if outcome.observations is not observations:
         io.write_observations(Path(out_dir) / "observations.csv", outcome.observations)
     io.write_reference(Path(out_dir) / "points.csv", outcome.points)

@@ -80,6 +80,8 @@ def test_fisheye_adjust_on_boards_writes_results_and_points(tmp_path, capsys):
     out = json.loads((tmp_path / "out" / "results.json").read_text())
     assert out["scale"] == "boards" and out["boards"]["datum"] in bb.layout.names
     assert 0.085 < out["sigma0_px"] < 0.115
+    # targets.eccentricity auto: the disc centres corrected on the boards too (metres).
+    assert out["eccentricity"]["n"] > 0.9 * out["n_image_points"]
     points = (tmp_path / "out" / "points.csv").read_text().splitlines()
     assert len(points) == 1 + len(out["points"])
 

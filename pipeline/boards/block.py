@@ -66,11 +66,17 @@ def _summary(start, result, poses, layout, named):
     return out
 
 
-def reference_of(result):
-    """The adjusted points of an AdjustmentResult as start values (roles as adjusted)."""
-    layout = result.layout
-    return Reference(layout.point_ids, result.points_m,
-                     np.full((layout.n_points, 3), np.nan), layout.roles)
+def start_values(result, layout, poses, datum):
+    """Start values for another bundle: every target of a posed board at its layout placed
+    by the pose (exactly rigid, as rigid.attach needs), the other adjusted points as they
+    are."""
+    placed = _reference(layout, poses, datum)
+    on = set(placed.ids)
+    loose = [k for k, p in enumerate(result.point_ids) if p not in on]
+    return Reference(placed.ids + tuple(result.point_ids[k] for k in loose),
+                     np.vstack([placed.xyz_m, result.points_m[loose]]),
+                     np.full((len(on) + len(loose), 3), np.nan),
+                     placed.roles + ("tie",) * len(loose))
 
 
 def rigid_of(layout, poses, datum):
@@ -120,7 +126,7 @@ def adjust_on_boards(observations, layout, camera_cfg, settings, unidentified=No
                  "ambiguous_left": found.n_ambiguous, "gate_px": gate}
         if len(found.ids):
             observations = with_named(observations, unidentified, found)
-            reference = _reference(layout, poses, start.datum)
+            reference = start_values(result, layout, poses, start.datum)
             # Every board with a pose now, also one that no image resected on but whose
             # coded targets the first bundle intersected as tie points.
             result = adjust(observations, reference, camera_cfg, settings, initial=result,
@@ -128,8 +134,9 @@ def adjust_on_boards(observations, layout, camera_cfg, settings, unidentified=No
             poses = board_poses(result, layout)
     correction, adjusted = None, observations
     if targets is not None and eccentricity.enabled(targets, settings):
-        result, correction = _with_eccentricity(observations, reference_of(result), camera_cfg,
-                                                settings, targets.dot_diameter_m, result,
+        reference = start_values(result, layout, poses, start.datum)
+        result, correction = _with_eccentricity(observations, reference, camera_cfg, settings,
+                                                targets.dot_diameter_m, result,
                                                 rigid_of(layout, poses, start.datum))
         adjusted = eccentricity.corrected_observations(observations, correction.offsets_px)
     typed = eccentricity.with_eccentricity(result, correction)

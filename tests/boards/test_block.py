@@ -106,3 +106,23 @@ def test_fisheye_run_checks_boards_csv_before_detection(tmp_path, capsys):
     assert main(["run", str(config)]) == 2
     err = capsys.readouterr().err
     assert "board 'A' has 2 id(s); a board needs at least 3" in err
+
+
+def test_a_board_no_image_resects_on_is_placed_by_its_intersected_coded_targets():
+    bb = board_block(np.random.default_rng(7), noise_px=0.1)
+    coded, unidentified, truth_ids = split_coded(bb.block.observations)
+    # Board S3 keeps only 3 of its coded targets: no image can be resected on it.
+    keep = np.array([not p.startswith("S3.") or p in ("S3.0", "S3.4", "S3.24")
+                     for p in coded.ids])
+    camera = dataclasses.replace(bb.block.camera, c_mm=bb.block.camera.c_mm * 1.2)
+    out = adjust_on_boards(coded.subset(keep), bb.layout, camera, AdjustmentConfig(),
+                           unidentified)
+    assert "S3" in out.start.left_out
+    assert "S3" in out.result.layout.board_names  # a rigid body in the final bundle
+    truth = {(i, tuple(uv)): p for i, uv, p in zip(unidentified.images,
+                                                    map(tuple, unidentified.uv_px), truth_ids)}
+    obs = out.observations
+    named = [(truth[(i, tuple(uv))], p) for i, p, uv in zip(obs.images, obs.ids, obs.uv_px)
+             if (i, tuple(uv)) in truth]
+    assert all(t == p for t, p in named)
+    assert sum(p.startswith("S3.") for _, p in named) > 100

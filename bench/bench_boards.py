@@ -8,11 +8,12 @@
   images of 6000 x 4000 px (6 um, a 24 MP full-frame camera: 8 mm dots and 40 mm markers
   are 3-5 px and 15-20 px at 2 m with 8 um pixels, too small to measure), run twice
   through `fisheye run` with c_mm 20 % off the truth: with the truth's reference.csv, and
-  with boards.csv alone. Against the truth: every camera
-  parameter in units of its std, the ray-grid error (bench/peers/accuracy.py: rays 0-85 deg,
-  after the best rotation) and its ratio to the surveyed run's, wrong ids (an observation
-  farther than 1 px from the truth projection of its id), uncoded dots identified (of those
-  in the truth of >= 2 images), and the scale of the points (similarity fit to the truth).
+  with boards.csv alone. Against the truth: every camera parameter in units of its std, the
+  camera's error against its own covariance (chi-square, 10 degrees of freedom: ~10 when the
+  std are honest), the ray-grid error (bench/peers/accuracy.py: rays 0-85 deg, after the best
+  rotation) and its ratio to the surveyed run's, wrong ids (an observation farther than 1 px
+  from the truth projection of its id), uncoded dots identified (of those in the truth of
+  >= 2 images), and the scale of the points (similarity fit to the truth).
 - Observation-level blocks (tests/board_blocks.py): 8 sheets of 48 targets (every 4th coded)
   at random poses in the paper's 4 x 5 x 3 m room, 10 stations, noise 0.1 px, c 20 % off,
   over 10 seeds: the same figures against the truth.
@@ -73,6 +74,17 @@ def _scale_error(results, reference):
     return abs(similarity_transform(xyz, reference.xyz_m[[index[p] for p in ids]])[0] - 1.0)
 
 
+def _chi2(results, truth):
+    """(camera - truth)^T C^-1 (camera - truth) with C the results' a posteriori covariance
+    of the camera parameters: ~ chi-square with as many degrees of freedom as parameters."""
+    cov = results["covariance"]
+    pick = [cov["labels"].index(n) for n in cov["parameters"]]
+    c = np.asarray(cov["matrix"], float)[np.ix_(pick, pick)]
+    e = np.array([results["interior"]["common"][n]["value"] - truth[n]
+                  for n in cov["parameters"]])
+    return float(e @ np.linalg.solve(c, e))
+
+
 def _ids(out_dir, block):
     """(wrong ids, uncoded dots identified, uncoded dots in >= 2 truth images)."""
     truth, by_image = _truth_index(block)
@@ -97,7 +109,7 @@ def _rendered():
         for name, path in _configs(block, Path(tmp)).items():
             summary = run_config(path)
             if summary.status != "ok":
-                rows_sum.append((name, summary.message, *["-"] * 8))
+                rows_sum.append((name, summary.message, *["-"] * 9))
                 continue
             out = Path(summary.out_dir)
             res = io.read_json(out / "results.json")
@@ -109,6 +121,7 @@ def _rendered():
             ratio = grids[name].rms_px / grids["surveyed"].rms_px if "surveyed" in grids \
                 else float("nan")
             rows_sum.append((name, len(res["points"]), num(res["sigma0_px"]), num(max(z)),
+                             num(_chi2(res, truth_json["parameters"])),
                              num(grids[name].rms_px), num(grids[name].max_px), num(ratio),
                              wrong, f"{found} / {visible} ({100 * found / max(visible, 1):.0f} %)",
                              num(_scale_error(res, reference))))
@@ -157,7 +170,8 @@ def main():
              "sheet, d = 8 mm), 10 images of 6000 x 4000 px (6 um), run from the images "
              "with c_mm 20 % off, with the surveyed reference and with boards.csv alone:", "",
              markdown(("run", "points", "sigma0 [px]", "max abs(param - truth) / std",
-                       "ray grid RMS [px]", "ray grid max [px]", "RMS / surveyed RMS",
+                       "chi2 of the camera error (10 dof)", "ray grid RMS [px]",
+                       "ray grid max [px]", "RMS / surveyed RMS",
                        "wrong ids", "uncoded dots identified (of those in >= 2 images)",
                        "scale error"), rows_sum),
              "", "Camera parameters (value, std, (value - truth) / std):", "",

@@ -48,6 +48,7 @@ adjustment:
   max_iterations: 50  # Levenberg-Marquardt iteration limit
   tolerance: 0.0001  # convergence: largest step of any unknown in units of the precision the observations give it
   snooping_rounds: 50  # data snooping: most remove-and-re-solve rounds
+  board_flex: 'off'  # runs on boards: estimate each board's bend out of its plane, z + k1 (1 - u^2) + k2 (1 - v^2) (docs/unsurveyed.md); one of: off, paraboloid
 
 output:
   dir: out  # output folder (the --out option overrides it); relative to this file

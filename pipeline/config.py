@@ -106,6 +106,9 @@ class AdjustmentConfig:
     tolerance: float = option(1e-4, "convergence: largest step of any unknown in units of the "
                               "precision the observations give it", min=1e-15, max=1.0)
     snooping_rounds: int = option(50, "data snooping: most remove-and-re-solve rounds", min=1)
+    board_flex: str = option("off", "runs on boards: estimate each board's bend out of its "
+                             "plane, z + k1 (1 - u^2) + k2 (1 - v^2) (docs/unsurveyed.md)",
+                             choices=("off", "paraboloid"))
 
 
 @dataclass(frozen=True)

@@ -37,12 +37,25 @@ def sheet_poses(rng, n, size=(4.0, 5.0, 3.0)):
     return tuple(poses)
 
 
-def board_block(rng, n_boards=8, noise_px=0.0, grid=None, size=(4.0, 5.0, 3.0)):
+def bent(grid, k1, k2):
+    """The grid bent out of its plane: z + k1 (1 - u^2) + k2 (1 - v^2), u, v in [-1, 1] over
+    its extent (docs/unsurveyed.md, board flex)."""
+    lo, hi = grid[:, :2].min(0), grid[:, :2].max(0)
+    u, v = ((grid[:, :2] - (lo + hi) / 2) / ((hi - lo) / 2)).T
+    out = grid.copy()
+    out[:, 2] += k1 * (1 - u**2) + k2 * (1 - v**2)
+    return out
+
+
+def board_block(rng, n_boards=8, noise_px=0.0, grid=None, size=(4.0, 5.0, 3.0), flex_m=None):
+    """A BoardBlock; flex_m (n_boards, 2) bends each true board by its k1, k2 (metres) while
+    the layout stays flat."""
     grid = sheet_grid() if grid is None else grid
     poses = sheet_poses(rng, n_boards, size)
     names = [f"S{k + 1}" for k in range(n_boards)]
     ids = [f"{b}.{i}" for b in names for i in range(len(grid))]
-    points = np.vstack([grid @ r.T + t for r, t in poses])
+    flex_m = np.zeros((n_boards, 2)) if flex_m is None else np.asarray(flex_m, float)
+    points = np.vstack([bent(grid, *k) @ r.T + t for (r, t), k in zip(poses, flex_m)])
     camera = CameraConfig(*SENSOR[:2], SENSOR[2], "equisolid", 8.0)
     block = make_block(rng, points, room_exteriors(size), TRUTH_PARAMS, camera, noise_px,
                        ids=ids)

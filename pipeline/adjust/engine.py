@@ -5,6 +5,7 @@ from dataclasses import replace
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from pipeline.adjust import flex as board_flex
 from pipeline.adjust.normal import linearise
 from pipeline.adjust.prepare import min_points, prepare
 from pipeline.adjust.problem import point_subset, subset_layout, with_parameters
@@ -95,12 +96,15 @@ def _screen_gross_errors(layout, state, settings):
     return subset_layout(layout, ~gross), records
 
 
-def adjust(observations, reference, camera, settings, initial=None, boards=None):
+def adjust(observations, reference, camera, settings, initial=None, boards=None, flex=None):
     """Adjust io.Observations against an io.Reference with config.CameraConfig `camera` and
     config.AdjustmentConfig `settings`; `initial` optionally gives start values (a dict as in
     _start, or an earlier AdjustmentResult); `boards` ({id: board name}) makes the points of
     those boards rigid bodies of unknown pose (pipeline/adjust/rigid.py; their start values in
-    `reference` must be their layouts rigidly placed). Returns an AdjustmentResult.
+    `reference` must be their layouts rigidly placed); `flex` (a table of ids, board, xyz_m
+    such as pipeline.boards.table.BoardLayout) estimates the paraboloid flex of those boards
+    among the rigid ones and the fixed datum board (pipeline/adjust/flex.py). Returns an
+    AdjustmentResult.
 
     Raises InputError for unusable input and ConvergenceError when the iteration fails or the
     geometry cannot determine the unknowns.
@@ -109,14 +113,16 @@ def adjust(observations, reference, camera, settings, initial=None, boards=None)
     # on busy cores spins (one 370 x 370 Cholesky measured 1 s instead of 1 ms); only the
     # factorisation of a large reduced system takes 2 threads (normal.blas_threads).
     with threadpool_limits(limits=1, user_api="blas"):
-        return _adjust(observations, reference, camera, settings, initial, boards)
+        return _adjust(observations, reference, camera, settings, initial, boards, flex)
 
 
-def _adjust(observations, reference, camera, settings, initial, boards=None):
+def _adjust(observations, reference, camera, settings, initial, boards=None, flex=None):
     layout, start, warnings = prepare(observations, reference, camera, settings,
                                       _start(initial))
     if boards:  # rigid boards: pose unknowns instead of point unknowns (rigid.py)
         layout, start = attach(layout, start, boards)
+    if flex is not None:  # board flex: k1, k2 unknowns per board (flex.py)
+        layout, start = board_flex.attach(layout, start, flex)
 
     def solve(layout, state):
         state, lin, normals, info = levenberg_marquardt(

@@ -24,7 +24,7 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve, lapack
 from threadpoolctl import threadpool_limits
 
-from pipeline.adjust import rigid
+from pipeline.adjust import flex, rigid
 from pipeline.adjust.pairs import index_sum, pair_sums
 from pipeline.errors import ConvergenceError
 from pipeline.orient import geometry
@@ -58,6 +58,8 @@ def linearise(layout, state):
     blocks = [d_ext, d_params[:, :, layout.est_index]]
     if layout.board_names:  # rigid boards' pose unknowns (pipeline/adjust/rigid.py)
         blocks.append(rigid.jacobian(layout, state, d_point))
+    if layout.flex is not None:  # board flex unknowns (pipeline/adjust/flex.py)
+        blocks.append(flex.jacobian(layout, state, d_point))
     jr = np.concatenate(blocks, axis=2) * w[:, :, None]
     jp = d_point * (w * layout.point_free[p][:, None])[:, :, None]
     prior_w = np.where(layout.weighted[:, None], 1.0 / layout.point_sigma_m, 0.0)

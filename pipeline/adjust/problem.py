@@ -11,7 +11,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from pipeline.adjust import rigid
+from pipeline.adjust import flex, rigid
 from pipeline.adjust.pairs import PairPlan, build_plan
 from pipeline.camera import PARAM_INDEX, PARAM_NAMES
 from pipeline.orient.geometry import rotation_from_vector
@@ -47,6 +47,8 @@ class Layout:
     # unknowns follow the camera parameters in cam_index / cam_labels.
     point_board: np.ndarray = None
     board_names: tuple = ()
+    # Board flex (pipeline/adjust/flex.py): a flex.FlexLayout, its k1, k2 unknowns last.
+    flex: object = None
 
     @property
     def n_images(self):
@@ -161,6 +163,8 @@ def with_parameters(layout, names, interior="common"):
     cam_index, labels = camera_unknowns(interior, estimated, layout.images)
     if layout.board_names:
         cam_index, labels = rigid.extend_unknowns(cam_index, labels, layout.board_names)
+    if layout.flex is not None:
+        cam_index, labels = flex.extend_unknowns(cam_index, labels, layout.flex.names)
     return replace(layout, estimated=estimated, interior=interior, cam_index=cam_index,
                    cam_labels=labels)
 
@@ -191,18 +195,21 @@ def point_subset(layout, points):
                    point_reference=layout.point_reference[points],
                    in_datum=layout.in_datum[points],
                    point_board=None if layout.point_board is None else layout.point_board[points],
+                   flex=None if layout.flex is None else layout.flex.subset(points),
                    starts=np.searchsorted(obs_image, np.arange(layout.n_images + 1)),
                    plan=build_plan(obs_image, obs_point, point_free, layout.n_images))
 
 
 @dataclass(frozen=True)
 class State:
-    """Current estimate: rotations (n, 3, 3), centres (n, 3) m, params (n, 10), points (P, 3) m."""
+    """Current estimate: rotations (n, 3, 3), centres (n, 3) m, params (n, 10), points (P, 3) m;
+    flex (n_flex, 2) m the k1, k2 of flexed boards (pipeline/adjust/flex.py), else None."""
 
     rotation: np.ndarray
     centre: np.ndarray
     params: np.ndarray
     points: np.ndarray
+    flex: np.ndarray = None
 
     def updated(self, layout, step_reduced, step_points):
         n = layout.n_images
@@ -213,10 +220,14 @@ class State:
         points = self.points + np.where(layout.point_free[:, None], step_points, 0.0)
         if layout.board_names:
             points = rigid.moved(layout, self.points, points, step_reduced)
+        values = self.flex
+        if layout.flex is not None:
+            points, values = flex.moved(layout, points, values, step_reduced)
         return State(self.rotation @ rotation_from_vector(ext[:, 3:]), self.centre + ext[:, :3],
-                     params, points)
+                     params, points, values)
 
     def transformed(self, scale, rotation, translation):
         """The same block after X -> s R X + t: projections are unchanged."""
         return State(rotation @ self.rotation, scale * self.centre @ rotation.T + translation,
-                     self.params, scale * self.points @ rotation.T + translation)
+                     self.params, scale * self.points @ rotation.T + translation,
+                     None if self.flex is None else scale * self.flex)

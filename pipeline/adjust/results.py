@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.adjust import rigid
+from pipeline.adjust import flex, rigid
 from pipeline.adjust.covariance_json import covariance_json
 from pipeline.adjust.statistics import (
     check_point_differences,
@@ -177,6 +177,8 @@ class AdjustmentResult:
         std = self.cov.s0 * np.sqrt(np.clip(np.einsum("pii->pi", self.cov.qpp), 0.0, None))
         if self.layout.board_names:  # points of rigid boards: from their board's pose
             std = std + rigid.point_std(self.layout, self.state, self.cov)
+        if self.layout.flex is not None:  # flexed boards: from their pose and flex
+            std = flex.point_std(self.layout, self.state, self.cov, std)
         return std
 
     def _check_points(self):
@@ -228,7 +230,8 @@ class AdjustmentResult:
             else np.zeros(3)
         norm = np.hypot(*self.lin.residual_px.T)
         offset = 6 * layout.n_images
-        n_cam = offset + layout.n_cam - 6 * len(layout.board_names)  # not the board poses
+        # not the board poses and flex (the last shared columns, labelled "board ...")
+        n_cam = offset + sum(not n.startswith("board ") for n, _ in layout.cam_labels)
         common, per_image = self._interior()
         return Results(
             model=cam.model, mode=settings.mode, interior_mode=settings.interior,

@@ -41,8 +41,9 @@ def extend_unknowns(cam_index, labels, board_names):
 
 
 def pose_columns(layout):
-    k = len(layout.estimated)
-    cols = 6 * layout.n_images + layout.cam_index[0, k:] if layout.n_images else np.zeros(0, int)
+    k, nb = len(layout.estimated), len(layout.board_names)
+    cols = 6 * layout.n_images + layout.cam_index[0, k:k + 6 * nb] if layout.n_images \
+        else np.zeros(0, int)
     return cols.reshape(-1, 6)
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.adjust import eccentricity
+from pipeline.adjust import eccentricity, flex
 from pipeline.adjust.engine import adjust
 from pipeline.adjust.unsurveyed import RMS_FLOOR_PX, points_table
 from pipeline.boards.identify import board_poses, name_dots, placed, with_named
@@ -42,6 +42,11 @@ def _settings(settings):
     return dataclasses.replace(settings, datum="control")
 
 
+def _flexed(layout, settings):
+    """The table of the boards whose flex the bundle estimates (adjustment.board_flex)."""
+    return layout if settings.board_flex == "paraboloid" else None
+
+
 def _reference(layout, poses, datum):
     ids, xyz = placed(layout, poses)
     board = {p: b for p, b in zip(layout.ids, layout.board)}
@@ -51,6 +56,7 @@ def _reference(layout, poses, datum):
 
 def _summary(start, result, poses, layout, named):
     used = set(result.point_ids)
+    bends = flex.estimates(result.layout, result.state, result.cov)
     boards = {}
     for name in layout.names:
         ids, _ = layout.of(name)
@@ -59,6 +65,8 @@ def _summary(start, result, poses, layout, named):
         if name in poses:
             entry["rotation"] = [[float(x) for x in row] for row in poses[name][0]]
             entry["translation_m"] = [float(x) for x in poses[name][1]]
+        if name in bends:
+            entry["flex_m"] = bends[name]
         boards[name] = entry
     out = {"datum": start.datum, "boards": boards, "left_out": list(start.left_out)}
     if named is not None:
@@ -85,7 +93,7 @@ def rigid_of(layout, poses, datum):
 
 
 def _with_eccentricity(observations, reference, camera_cfg, settings, diameter_m, result,
-                       rigid):
+                       rigid, bend=None):
     """pipeline.adjust.eccentricity.adjust_with_eccentricity with rigid boards: the measured
     centres corrected from the converged geometry and the block adjusted again, until no
     correction changes by more than its TOL_PX (at most MAX_ROUNDS more adjustments)."""
@@ -98,7 +106,7 @@ def _with_eccentricity(observations, reference, camera_cfg, settings, diameter_m
             break
         applied, corrected = now.offsets_px, now.valid
         result = adjust(eccentricity.corrected_observations(observations, applied), reference,
-                        camera_cfg, settings, initial=result, boards=rigid)
+                        camera_cfg, settings, initial=result, boards=rigid, flex=bend)
         rounds += 1
     return result, eccentricity.EccentricityCorrection(
         applied, corrected, now.normals.counts(), rounds, change, float(diameter_m),
@@ -115,7 +123,9 @@ def adjust_on_boards(observations, layout, camera_cfg, settings, unidentified=No
     (targets.eccentricity auto; the layouts are in metres, so d means what it says)."""
     settings = _settings(settings)
     start = board_start(observations, layout, camera_cfg, rng=rng)
-    result = adjust(observations, start.reference, camera_cfg, settings, boards=start.rigid)
+    bend = _flexed(layout, settings)
+    result = adjust(observations, start.reference, camera_cfg, settings, boards=start.rigid,
+                    flex=bend)
     poses, named = board_poses(result, layout), None
     if unidentified is not None and len(unidentified):
         rms = float(np.sqrt(np.mean(np.sum(result.residuals_px**2, axis=1))))
@@ -130,14 +140,14 @@ def adjust_on_boards(observations, layout, camera_cfg, settings, unidentified=No
             # Every board with a pose now, also one that no image resected on but whose
             # coded targets the first bundle intersected as tie points.
             result = adjust(observations, reference, camera_cfg, settings, initial=result,
-                            boards=rigid_of(layout, poses, start.datum))
+                            boards=rigid_of(layout, poses, start.datum), flex=bend)
             poses = board_poses(result, layout)
     correction, adjusted = None, observations
     if targets is not None and eccentricity.enabled(targets, settings):
         reference = start_values(result, layout, poses, start.datum)
         result, correction = _with_eccentricity(observations, reference, camera_cfg, settings,
                                                 targets.dot_diameter_m, result,
-                                                rigid_of(layout, poses, start.datum))
+                                                rigid_of(layout, poses, start.datum), bend)
         adjusted = eccentricity.corrected_observations(observations, correction.offsets_px)
     typed = eccentricity.with_eccentricity(result, correction)
     data = typed.to_json()

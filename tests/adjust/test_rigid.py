@@ -101,3 +101,15 @@ def test_board_jacobian_matches_finite_differences(exact):
             numeric = -(plus.residual_px - lin.residual_px) / h  # residual = observed - model
             analytic = lin.jr[:, :, k + 6 * j + q] * layout.sigma_px
             assert np.abs(numeric - analytic).max() < 1e-3 * max(np.abs(analytic).max(), 1.0)
+
+
+@pytest.mark.parametrize("interior", ["per_image_io", "per_image"])
+def test_rigid_boards_with_per_image_interior(interior):
+    bb = board_block(np.random.default_rng(5), noise_px=0.1)
+    _, result = _adjusted(bb, interior=interior)
+    data = result.to_json()
+    assert 0.085 < data["sigma0_px"] < 0.115
+    per_image = data["interior"]["per_image"]
+    assert len(per_image) == len(bb.block.observations.image_names())
+    for values in per_image.values():
+        assert abs(values["c"]["value"] - TRUTH_PARAMS[0]) < 4 * values["c"]["std"]

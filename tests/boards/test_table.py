@@ -50,3 +50,27 @@ def test_round_trip(tmp_path):
 def test_bad_boards_are_input_errors_naming_the_line(tmp_path, text, message):
     with pytest.raises(InputError, match=message):
         read_boards(_write(tmp_path, text))
+
+
+def test_sheet_design_holds_40_targets_from_a4_to_a0():
+    from pipeline.boards.sheet import sheet, sheet_d_mm
+
+    for page in [(210, 297), (297, 420), (420, 594), (594, 841), (841, 1189)]:
+        d = sheet_d_mm(page, 20.0)
+        s = sheet("B1", page, d, 0)
+        assert len(s.ids) >= 40 and s.coded.sum() >= 6
+        # Every target square (2 d) and marker (5 d) on the paper, none overlapping another.
+        xy = np.c_[s.x_mm, s.y_mm]
+        gap = np.linalg.norm(xy[:, None] - xy[None], axis=-1) + np.eye(len(xy)) * 1e9
+        assert gap.min() >= 3 * d - 1e-9
+        reach = np.where(s.coded, 2.5 * d, d)  # half the marker's width, or of the square
+        assert (s.x_mm - reach >= 8.0).all() and (s.x_mm + reach <= page[0] - 8.0).all()
+        assert (s.y_mm - d >= 16.0).all() and (s.y_mm[s.coded] + 7 * d <= page[1] - 22.0).all()
+    assert sheet_d_mm((210, 297), 20.0) == 8.0 and sheet_d_mm((594, 841), 20.0) == 20.0
+
+
+def test_a_page_too_small_for_40_targets_is_refused():
+    from pipeline.boards.sheet import sheet_d_mm
+
+    with pytest.raises(InputError, match="cannot hold 40 targets"):
+        sheet_d_mm((40, 60), 20.0)

@@ -28,6 +28,15 @@ targets:
   min_coded: 6  # coded targets an image needs for its resection
   eccentricity: auto  # correct the measured disc centres to the images of the disc centres after a bundle converges, and adjust again (docs/adjustment.md); one of: auto, off
 
+  charuco: null  # a ChArUco board instead of discs: {squares_x, squares_y, square_m, marker_m, dictionary} (docs/charuco.md)
+  #   squares_x: 12  # squares along the board's x (OpenCV's size[0])
+  #   squares_y: 9  # squares along the board's y (OpenCV's size[1])
+  #   square_m: 0.06  # side of a chessboard square as printed [m]
+  #   marker_m: 0.045  # side of an ArUco marker as printed (less than square_m) [m]
+  #   dictionary: DICT_4X4_250  # cv2.aruco predefined dictionary of its markers
+  #   legacy_pattern: false  # the board was made by OpenCV before 4.6 (an even squares_y then starts with a white square)
+  #   refind: true  # predict every corner through the camera model and measure it there, to the edge of the image circle
+
 input:
   images: ""  # folder or glob of calibration images; relative to this file
   observations: ""  # observations.csv (image,id,u,v[,su,sv]); relative to this file

@@ -40,6 +40,37 @@ class CameraConfig:
 
 
 @dataclass(frozen=True)
+class CharucoConfig:
+    """A ChArUco board (docs/charuco.md): its inner corners are the targets c<N>, numbered as
+    OpenCV numbers them (row by row from the board's first corner)."""
+
+    squares_x: int = option(12, "squares along the board's x (OpenCV's size[0])", min=2)
+    squares_y: int = option(9, "squares along the board's y (OpenCV's size[1])", min=2)
+    square_m: float = option(0.060, "side of a chessboard square as printed", min=1e-4,
+                             unit="m")
+    marker_m: float = option(0.045, "side of an ArUco marker as printed (less than "
+                             "square_m)", min=1e-4, unit="m")
+    dictionary: str = option("DICT_4X4_250", "cv2.aruco predefined dictionary of its markers")
+    legacy_pattern: bool = option(False, "the board was made by OpenCV before 4.6 (an even "
+                                  "squares_y then starts with a white square)")
+    refind: bool = option(True, "predict every corner through the camera model and measure "
+                          "it there, to the edge of the image circle")
+
+    def validate(self, key_path):
+        if self.marker_m >= self.square_m:
+            raise ConfigError(f"{key_path}.marker_m: {self.marker_m} m must be smaller than "
+                              f"square_m ({self.square_m} m)")
+        from pipeline.detect.coded import get_dictionary  # cv2 only when a board is given
+
+        size = get_dictionary(self.dictionary).bytesList.shape[0]
+        need = self.squares_x * self.squares_y // 2
+        if size < need:
+            raise ConfigError(f"{key_path}.dictionary: {self.dictionary} holds {size} "
+                              f"markers; a {self.squares_x} x {self.squares_y} board needs "
+                              f"{need}")
+
+
+@dataclass(frozen=True)
 class TargetsConfig:
     dictionary: str = option("DICT_4X4_250", "cv2.aruco predefined dictionary of coded targets")
     dot_diameter_m: float = option(0.020, "disc diameter d", min=1e-4, unit="m")
@@ -69,6 +100,9 @@ class TargetsConfig:
     eccentricity: str = option("auto", "correct the measured disc centres to the images of the "
                                "disc centres after a bundle converges, and adjust again "
                                "(docs/adjustment.md)", choices=("auto", "off"))
+    charuco: CharucoConfig | None = option(None, "a ChArUco board instead of discs: "
+                                           "{squares_x, squares_y, square_m, marker_m, "
+                                           "dictionary} (docs/charuco.md)")
 
 
 @dataclass(frozen=True)
@@ -241,7 +275,10 @@ def build(cls, data, key_path="", base_dir="."):
             kwargs[name] = build(hints[name], {}, path, base_dir)
         elif f.metadata.get("path") and f.default:
             kwargs[name] = _convert(f.default, hints[name], f.metadata, path, base_dir)
-    return cls(**kwargs)
+    built = cls(**kwargs)
+    if hasattr(built, "validate"):  # checks across keys (the class names the key)
+        built.validate(key_path or "config")
+    return built
 
 
 # A config is a few kilobytes and a few hundred values; these bounds refuse hostile files

@@ -18,6 +18,12 @@ def _yaml_value(value):
         .strip()
 
 
+def _optional_section(kind):
+    """The dataclass of an `X | None` field, else None."""
+    args = [a for a in typing.get_args(kind) if a is not type(None)]
+    return args[0] if len(args) == 1 and dataclasses.is_dataclass(args[0]) else None
+
+
 def _lines(cls, indent=0):
     hints = typing.get_type_hints(cls)
     pad = "  " * indent
@@ -28,6 +34,11 @@ def _lines(cls, indent=0):
             out += ["", f"{pad}{f.name}:"] + _lines(kind, indent + 1)
             continue
         meta = f.metadata
+        inner = _optional_section(kind)
+        if inner is not None:  # a section that is off unless given: its keys as comments
+            out += ["", f"{pad}{f.name}: null  # {meta.get('help', '')}"]
+            out += [f"{pad}# {line}" for line in _lines(inner, 1) if line]
+            continue
         notes = [meta.get("help", "") + (f" [{meta['unit']}]" if meta.get("unit") else "")]
         if meta.get("choices") and not isinstance(f.default, tuple):
             notes.append("one of: " + ", ".join(map(str, meta["choices"])))

@@ -15,6 +15,8 @@ def main(args):
 
     cfg = load_synth_config(args.config)
     out = args.out or cfg.output.dir
+    if cfg.charuco is not None:  # a ChArUco board in front of the lens instead of the room
+        from pipeline.synth.charuco import write_charuco_block as write_block
     folder = write_block(cfg, out, log=lambda line: print(line, file=sys.stderr, flush=True))
     print(folder)
     return 0

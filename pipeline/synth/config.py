@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 from pipeline.camera import MODEL_NAMES
 from pipeline.camera import PAPER_LENS as PAPER_TABLE_2
-from pipeline.config import OutputConfig, TargetsConfig, build, load, option
+from pipeline.config import CharucoConfig, OutputConfig, TargetsConfig, build, load, option
 
 # The paper's lens; B and C are small additions (a few hundredths of a pixel at the image
 # edge, as the paper found them barely significant) so every term is exercised.
@@ -136,6 +136,24 @@ class RenderConfig:
 
 
 @dataclass(frozen=True)
+class CharucoViewsConfig:
+    """A ChArUco board moved in front of the lens instead of the room (docs/charuco.md)."""
+
+    board: CharucoConfig = field(default_factory=CharucoConfig)
+    views: int = option(20, "images, one board pose each", min=1, max=500)
+    distance_m: float = option(0.5, "mean distance of the board centre from the camera",
+                               min=0.05, unit="m")
+    distance_spread: float = option(0.3, "distances vary by this fraction either side",
+                                    min=0.0, max=0.9)
+    max_incidence_deg: float = option(65.0, "board centres spread over incidences up to this",
+                                      min=0.0, max=89.0, unit="deg")
+    max_tilt_deg: float = option(50.0, "board normal up to this from the line of sight",
+                                 min=0.0, max=80.0, unit="deg")
+    background: float = option(0.3, "reflectance around the board's white margin",
+                               min=0.0, max=1.0)
+
+
+@dataclass(frozen=True)
 class SynthConfig:
     seed: int = option(1, "seeds sensor noise and the interior orientation drift", min=0)
     jobs: int = option(0, "render processes (0: one per core)", min=0)
@@ -146,6 +164,8 @@ class SynthConfig:
     survey: SurveyConfig = field(default_factory=SurveyConfig)
     stations: StationsConfig = field(default_factory=StationsConfig)
     render: RenderConfig = field(default_factory=RenderConfig)
+    charuco: CharucoViewsConfig | None = option(None, "render a ChArUco board in front of the "
+                                                "lens instead of the room (docs/charuco.md)")
     output: OutputConfig = field(default_factory=OutputConfig)
 
 

@@ -1,0 +1,133 @@
+"""ChArUco inner corners in the green channel (docs/charuco.md).
+
+1. cv2.aruco.CharucoDetector on the 8-bit image (markers with coded.py's tuned parameters);
+   it places the corners between decoded markers by local homographies and refines them.
+2. Every corner is measured again by cv2.cornerSubPix in the linear green channel, in a window
+   of half the image distance to the nearest marker corner (so no marker edge enters it).
+3. Its precision: cornerSubPix solves sum_i g_i g_i^T (q - p_i) = 0 over the window's pixels p_i
+   with gradients g_i; the residuals e_i = g_i . (q - p_i) give sigma^2 = sum e^2 / (n - 2) and
+   cov(q) = sigma^2 (sum g g^T)^-1, the Foerstner operator's precision, written as su, sv.
+
+Model-guided re-finding (all corners of the board, to the edge of the image circle) is in
+charuco_refind.py.
+"""
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from pipeline.detect.coded import marker_parameters
+
+SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-3)
+MIN_HALF_WINDOW = 2
+MAX_HALF_WINDOW = 15
+STD_FLOOR_PX = 0.005  # a corner is never more precise than this (quantisation, model)
+
+
+@dataclass(frozen=True)
+class Corners:
+    """Measured corners of one image: corner numbers (K,), uv_px (K, 2), std_px (K, 2),
+    source (K,) 'aruco' (found by cv2.aruco) or 'model' (predicted and re-found)."""
+
+    number: np.ndarray
+    uv_px: np.ndarray
+    std_px: np.ndarray
+    source: tuple
+    n_markers: int = 0
+    marker_corners: np.ndarray = None  # (M, 4, 2) px of the decoded markers
+
+    def __len__(self):
+        return len(self.number)
+
+    def subset(self, keep):
+        keep = np.asarray(keep, bool)
+        return Corners(self.number[keep], self.uv_px[keep], self.std_px[keep],
+                       tuple(s for s, k in zip(self.source, keep) if k), self.n_markers,
+                       self.marker_corners)
+
+
+def empty_corners(n_markers=0, marker_corners=None):
+    return Corners(np.zeros(0, int), np.zeros((0, 2)), np.zeros((0, 2)), (), n_markers,
+                   np.zeros((0, 4, 2)) if marker_corners is None else marker_corners)
+
+
+def aruco_corners(green, board, min_marker_px):
+    """Corners found by cv2.aruco's ChArUco detection alone (its own refinement), as
+    (numbers (K,), uv (K, 2), marker corners (M, 4, 2))."""
+    gray8 = green.encoded8()
+    params = cv2.aruco.CharucoParameters()
+    detector = cv2.aruco.CharucoDetector(board.cv_board, params,
+                                         marker_parameters(gray8.shape, min_marker_px))
+    corners, ids, markers, _ = detector.detectBoard(gray8)
+    quads = np.asarray(markers, float).reshape(-1, 4, 2) if markers else np.zeros((0, 4, 2))
+    if ids is None or corners is None or not len(ids):
+        return np.zeros(0, int), np.zeros((0, 2)), quads
+    return np.asarray(ids).ravel().astype(int), np.asarray(corners, float).reshape(-1, 2), quads
+
+
+def half_windows_from_markers(uv, marker_corners):
+    """Half window (px) per corner: half the distance to the nearest marker corner."""
+    if not len(marker_corners):
+        return np.full(len(uv), MIN_HALF_WINDOW)
+    d = np.linalg.norm(uv[:, None] - marker_corners.reshape(1, -1, 2), axis=-1).min(axis=1)
+    return np.clip(np.floor(0.5 * d), MIN_HALF_WINDOW, MAX_HALF_WINDOW).astype(int)
+
+
+def subpix(image, uv, half_window):
+    """cv2.cornerSubPix of float32 `image` at start points uv (K, 2) with per-corner half
+    windows (K,) (one call per window size)."""
+    out = np.asarray(uv, np.float32).reshape(-1, 1, 2).copy()
+    for w in np.unique(half_window):
+        pick = np.flatnonzero(half_window == w)
+        part = np.ascontiguousarray(out[pick])
+        out[pick] = cv2.cornerSubPix(image, part, (int(w), int(w)), (-1, -1), SUBPIX_CRITERIA)
+    return out.reshape(-1, 2).astype(float)
+
+
+def corner_std(image, uv, half_window):
+    """(K, 2) std of corners uv (K, 2) measured in windows of half size half_window (K,):
+    sqrt(diag(sigma^2 (sum g g^T)^-1)) with sigma^2 from the residuals g . (q - p)."""
+    uv = np.asarray(uv, float).reshape(-1, 2)
+    if not len(uv):
+        return np.zeros((0, 2))
+    big = int(np.max(half_window))
+    off = np.arange(-big, big + 1)
+    oy, ox = np.meshgrid(off, off, indexing="ij")
+    centre = np.rint(uv).astype(int)
+    px = centre[:, None, None, 0] + ox  # (K, S, S)
+    py = centre[:, None, None, 1] + oy
+    h, w = image.shape
+    inside = (px >= 1) & (px < w - 1) & (py >= 1) & (py < h - 1)
+    mask = inside & (np.maximum(np.abs(ox), np.abs(oy)) <= half_window[:, None, None])
+    cx, cy = np.clip(px, 1, w - 2), np.clip(py, 1, h - 2)
+    gx = (image[cy, cx + 1] - image[cy, cx - 1]) * 0.5
+    gy = (image[cy + 1, cx] - image[cy - 1, cx]) * 0.5
+    gx, gy = np.where(mask, gx, 0.0), np.where(mask, gy, 0.0)
+    dx, dy = uv[:, 0, None, None] - px, uv[:, 1, None, None] - py
+    e = gx * dx + gy * dy
+    n = np.stack([np.stack([(gx * gx).sum((1, 2)), (gx * gy).sum((1, 2))], -1),
+                  np.stack([(gx * gy).sum((1, 2)), (gy * gy).sum((1, 2))], -1)], -2)
+    dof = np.maximum(mask.sum((1, 2)) - 2, 1)
+    sigma2 = (e * e).sum((1, 2)) / dof
+    det = n[:, 0, 0] * n[:, 1, 1] - n[:, 0, 1] ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        var = sigma2[:, None] * np.stack([n[:, 1, 1], n[:, 0, 0]], -1) / det[:, None]
+    std = np.sqrt(np.where(np.isfinite(var) & (var > 0), var, np.inf))
+    return np.maximum(std, STD_FLOOR_PX)
+
+
+def detect_corners(green, board, min_marker_px):
+    """Corners of one image by cv2.aruco, each re-measured in the linear green channel with
+    its precision (module docstring)."""
+    number, uv, quads = aruco_corners(green, board, min_marker_px)
+    if not len(number):
+        return empty_corners(len(quads), quads)
+    half = half_windows_from_markers(uv, quads)
+    image = np.ascontiguousarray(green.data, np.float32)
+    uv = subpix(image, uv, half)
+    std = corner_std(image, uv, half)
+    ok = np.isfinite(std).all(1)
+    order = np.argsort(number[ok])
+    return Corners(number[ok][order], uv[ok][order], std[ok][order],
+                   ("aruco",) * int(ok.sum()), len(quads), quads)

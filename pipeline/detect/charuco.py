@@ -4,9 +4,9 @@
    it places the corners between decoded markers by local homographies and refines them.
 2. Every corner is measured again by cv2.cornerSubPix in the linear green channel, in a window
    of half the image distance to the nearest marker corner (so no marker edge enters it).
-3. Its precision: cornerSubPix solves sum_i g_i g_i^T (q - p_i) = 0 over the window's pixels p_i
-   with gradients g_i; the residuals e_i = g_i . (q - p_i) give sigma^2 = sum e^2 / (n - 2) and
-   cov(q) = sigma^2 (sum g g^T)^-1, the Foerstner operator's precision, written as su, sv.
+3. Its precision (su, sv): the image noise of the image as a function of intensity
+   (charuco_noise.py) propagated through cornerSubPix's equations (`corner_std`), and in
+   quadrature MODEL_STD_PX for the corner model's own error.
 
 Model-guided re-finding (all corners of the board, to the edge of the image circle) is in
 charuco_refind.py.
@@ -17,12 +17,16 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from pipeline.detect.charuco_noise import noise_model
 from pipeline.detect.coded import marker_parameters
 
 SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-3)
 MIN_HALF_WINDOW = 2
 MAX_HALF_WINDOW = 15
-STD_FLOOR_PX = 0.005  # a corner is never more precise than this (quantisation, model)
+# What noise does not explain: cornerSubPix's straight-edge model against blurred, curved,
+# foreshortened, anti-aliased edges. 0.03 px is the RMS error of noise-free-equivalent corners
+# on renders (bench charuco), added in quadrature to the noise part.
+MODEL_STD_PX = 0.03
 
 
 @dataclass(frozen=True)
@@ -85,9 +89,14 @@ def subpix(image, uv, half_window):
     return out.reshape(-1, 2).astype(float)
 
 
-def corner_std(image, uv, half_window):
-    """(K, 2) std of corners uv (K, 2) measured in windows of half size half_window (K,):
-    sqrt(diag(sigma^2 (sum g g^T)^-1)) with sigma^2 from the residuals g . (q - p)."""
+def corner_std(image, uv, half_window, noise):
+    """(K, 2) std of corners uv (K, 2) measured by cornerSubPix in windows of half size
+    half_window (K,), for image noise var(I) = a I + b (noise = (a, b), charuco_noise.py).
+
+    cornerSubPix solves N q = sum_i w_i g_i g_i^T p_i, N = sum_i w_i g_i g_i^T, with OpenCV's
+    window weights w_i = exp(-|p_i - q0|^2 / half^2). A gradient error dg_i moves q by
+    -N^-1 w_i g_i dg_i^T (q - p_i), so cov(q) = N^-1 [sum_i w_i^2 var(g_i) |q - p_i|^2 g_i
+    g_i^T] N^-1, with var(g_i) of a central difference (I(x+1) - I(x-1)) / 2."""
     uv = np.asarray(uv, float).reshape(-1, 2)
     if not len(uv):
         return np.zeros((0, 2))
@@ -99,22 +108,29 @@ def corner_std(image, uv, half_window):
     py = centre[:, None, None, 1] + oy
     h, w = image.shape
     inside = (px >= 1) & (px < w - 1) & (py >= 1) & (py < h - 1)
-    mask = inside & (np.maximum(np.abs(ox), np.abs(oy)) <= half_window[:, None, None])
+    half = np.asarray(half_window, float)[:, None, None]
+    mask = inside & (np.maximum(np.abs(ox), np.abs(oy)) <= half)
     cx, cy = np.clip(px, 1, w - 2), np.clip(py, 1, h - 2)
+    a, b = noise
+    var_x = (a * (image[cy, cx + 1] + image[cy, cx - 1]) + 2 * b) / 4
+    var_y = (a * (image[cy + 1, cx] + image[cy - 1, cx]) + 2 * b) / 4
     gx = (image[cy, cx + 1] - image[cy, cx - 1]) * 0.5
     gy = (image[cy + 1, cx] - image[cy - 1, cx]) * 0.5
-    gx, gy = np.where(mask, gx, 0.0), np.where(mask, gy, 0.0)
     dx, dy = uv[:, 0, None, None] - px, uv[:, 1, None, None] - py
-    e = gx * dx + gy * dy
-    n = np.stack([np.stack([(gx * gx).sum((1, 2)), (gx * gy).sum((1, 2))], -1),
-                  np.stack([(gx * gy).sum((1, 2)), (gy * gy).sum((1, 2))], -1)], -2)
-    dof = np.maximum(mask.sum((1, 2)) - 2, 1)
-    sigma2 = (e * e).sum((1, 2)) / dof
-    det = n[:, 0, 0] * n[:, 1, 1] - n[:, 0, 1] ** 2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        var = sigma2[:, None] * np.stack([n[:, 1, 1], n[:, 0, 0]], -1) / det[:, None]
-    std = np.sqrt(np.where(np.isfinite(var) & (var > 0), var, np.inf))
-    return np.maximum(std, STD_FLOOR_PX)
+    weight = np.where(mask, np.exp(-(dx * dx + dy * dy) / half**2), 0.0)
+    g = np.stack([gx, gy], -1)
+    n = np.einsum("kij,kija,kijb->kab", weight, g, g)
+    # d^T cov(g) d with cov(g) = diag(var_x, var_y): the noise of the gradient along d.
+    spread = weight**2 * (var_x * dx * dx + var_y * dy * dy)
+    m = np.einsum("kij,kija,kijb->kab", spread, g, g)
+    with np.errstate(invalid="ignore"):
+        det = np.linalg.det(n)
+        ok = np.isfinite(det) & (det > 1e-12 * np.einsum("kaa->k", n) ** 2)
+        n_inv = np.linalg.inv(np.where(ok[:, None, None], n, np.eye(2)))
+        cov = n_inv @ m @ n_inv
+        std = np.sqrt(np.stack([cov[:, 0, 0], cov[:, 1, 1]], -1))
+    std = np.where(ok[:, None] & np.isfinite(std), std, np.inf)
+    return np.hypot(std, MODEL_STD_PX)
 
 
 def detect_corners(green, board, min_marker_px):
@@ -126,7 +142,7 @@ def detect_corners(green, board, min_marker_px):
     half = half_windows_from_markers(uv, quads)
     image = np.ascontiguousarray(green.data, np.float32)
     uv = subpix(image, uv, half)
-    std = corner_std(image, uv, half)
+    std = corner_std(image, uv, half, noise_model(image))
     ok = np.isfinite(std).all(1)
     order = np.argsort(number[ok])
     return Corners(number[ok][order], uv[ok][order], std[ok][order],

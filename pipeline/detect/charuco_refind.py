@@ -24,6 +24,7 @@ the resection gate) are dropped.
 import numpy as np
 
 from pipeline.detect.charuco import MAX_HALF_WINDOW, MIN_HALF_WINDOW, Corners, corner_std, subpix
+from pipeline.detect.charuco_noise import noise_model
 from pipeline.orient.resection import robust_resection
 
 MIN_CONTRAST = 0.2
@@ -116,6 +117,7 @@ def refind(green, board, camera, corners, rng=None):
     if len(corners) < 4:
         return corners, None
     image = np.ascontiguousarray(green.data, np.float32)
+    noise = noise_model(image)
     pose = _pose(board, camera, corners, rng)
     if not pose.ok:
         return corners, None
@@ -138,7 +140,7 @@ def refind(green, board, camera, corners, rng=None):
         good &= _checker_ok(image, q, offsets, black)
         if not good.any():
             break
-        std = corner_std(image, q[good], half[good])
+        std = corner_std(image, q[good], half[good], noise)
         keep = np.isfinite(std).all(1)
         number = np.r_[corners.number, todo[good][keep]]
         order = np.argsort(number)

@@ -127,6 +127,12 @@ def _measure(name, green, job):
     if green.shape != (cam.height_px, cam.width_px):
         raise InputError(f"image {name} is {green.shape[1]} x {green.shape[0]} px but "
                          f"camera.width_px x height_px is {cam.width_px} x {cam.height_px}")
+    if cfg.targets.charuco is not None:  # ChArUco corners instead of discs
+        from pipeline.workflow.charuco_run import measure_corners
+
+        rows, summary = measure_corners(name, green, cfg, nominal_camera(cam))
+        return ImageResult(name, [r + [""] * (len(QUALITY_COLUMNS) - 1) for r in rows],
+                           summary=summary)
     det = detect(green, cfg.targets)
     result = ImageResult(name)
     message = ""

@@ -19,7 +19,7 @@ from pipeline import results as results_file
 from pipeline.errors import InputError, PipelineError
 from pipeline.limits import check_adjustment
 from pipeline.report.html import write_report
-from pipeline.workflow import stages
+from pipeline.workflow import charuco_run, stages
 from pipeline.workflow.compare import without_outliers
 from pipeline.workflow.compare_output import write_comparison
 from pipeline.workflow.outputs import remove_outputs
@@ -149,11 +149,25 @@ def _failed(summary, path, text, code, status=None):
     summary.status = status or ("not converged" if code == 1 else "failed")
 
 
+def _charuco_again(cfg, obs, results, reference, out_dir):
+    """Corners re-found through the calibrated camera, and the block adjusted again."""
+    from pipeline.workflow.measure import list_images
+
+    again = charuco_run.remeasure(cfg, list_images(cfg.input.images), obs, results)
+    log.info("charuco: %d corners after re-finding through the calibrated camera (%d before)",
+             len(again), len(obs))
+    io.write_observations(out_dir / "observations.csv", again, ("kind",))
+    results, adjusted = adjust_run(again, reference, cfg)
+    return again, results, adjusted
+
+
 def _run(cfg, out_dir, force, summary, compare):
     # The earlier run's outputs, as one unit, its observations too; none that this run reads.
     remove_outputs(out_dir, also=("observations.csv",), keep=_inputs(cfg))
     config.dump(cfg, out_dir / "config.effective.yaml")
     reference = stages.read_reference(cfg, required=False)
+    if cfg.targets.charuco is not None:  # the board's layout is the reference
+        cfg, reference = charuco_run.board_setup(cfg, reference)
     stages.read_distances(cfg, reference)  # bad distances.csv fails before detection
     measured = stages.measure(cfg, out_dir, force, reference)
     summary.image_failures = [row for row in measured.summary if row.get("status") != "ok"]
@@ -171,6 +185,9 @@ def _run(cfg, out_dir, force, summary, compare):
         summary.observations = len(obs)
     else:
         results, adjusted_obs = adjust_run(obs, reference, cfg)
+        if cfg.targets.charuco is not None and cfg.targets.charuco.refind and cfg.input.images:
+            obs, results, adjusted_obs = _charuco_again(cfg, obs, results, reference, out_dir)
+            summary.observations = len(obs)
     results_file.write(out_dir / "results.json", results)
     summary.sigma0_px = results.sigma0_px
     log.info("adjustment: sigma0 %.4f px, %s", results.sigma0_px,

@@ -107,6 +107,10 @@ def _ours(model, folder):
     return results_file.read(folder / model / "results.json"), ""
 
 
+def _rays(project_cv):
+    return lambda rays: project_cv(to_opencv_frame(rays))
+
+
 def _opencv(obs, table, board, truth):
     """cv2.fisheye.calibrate on the corners below the first incidence limit that runs."""
     size = (truth.width_px, truth.height_px)
@@ -130,9 +134,7 @@ def _opencv(obs, table, board, truth):
         except cv2.error as err:
             errors.append(f"{limit:g} deg: {opencv_error(err)}")
             continue
-        project_cv = lens(K, D)
-        return (lambda rays: project_cv(to_opencv_frame(rays))), limit, \
-            sum(o.shape[1] for o in objects), float(rms), errors
+        return _rays(lens(K, D)), limit, sum(o.shape[1] for o in objects), float(rms), errors
     return None, None, 0, float("nan"), errors
 
 

@@ -6,7 +6,7 @@
    of half the image distance to the nearest marker corner (so no marker edge enters it).
 3. Its precision (su, sv): the image noise of the image as a function of intensity
    (charuco_noise.py) propagated through cornerSubPix's equations (`corner_std`), and in
-   quadrature MODEL_STD_PX for the corner model's own error.
+   quadrature MODEL_STD_PX_WINDOW / half window for the corner model's own error.
 
 Model-guided re-finding (all corners of the board, to the edge of the image circle) is in
 charuco_refind.py.
@@ -24,9 +24,10 @@ SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-3)
 MIN_HALF_WINDOW = 2
 MAX_HALF_WINDOW = 15
 # What noise does not explain: cornerSubPix's straight-edge model against blurred, curved,
-# foreshortened, anti-aliased edges. 0.03 px is the RMS error of noise-free-equivalent corners
-# on renders (bench charuco), added in quadrature to the noise part.
-MODEL_STD_PX = 0.03
+# foreshortened edges, larger in small windows: MODEL_STD_PX_WINDOW / half window (0.06 px at
+# 2 px, 0.03 px at 4 px), the corner errors on renders (bench charuco), added in quadrature
+# to the noise part.
+MODEL_STD_PX_WINDOW = 0.12
 
 
 @dataclass(frozen=True)
@@ -80,13 +81,16 @@ def half_windows_from_markers(uv, marker_corners):
 
 def subpix(image, uv, half_window):
     """cv2.cornerSubPix of float32 `image` at start points uv (K, 2) with per-corner half
-    windows (K,) (one call per window size)."""
-    out = np.asarray(uv, np.float32).reshape(-1, 1, 2).copy()
+    windows (K,) (one call per window size): (uv (K, 2), moved (K,)). cornerSubPix returns
+    its start point unchanged when the corner left the window: moved is then False."""
+    start = np.asarray(uv, np.float32).reshape(-1, 1, 2)
+    out = start.copy()
     for w in np.unique(half_window):
         pick = np.flatnonzero(half_window == w)
         part = np.ascontiguousarray(out[pick])
         out[pick] = cv2.cornerSubPix(image, part, (int(w), int(w)), (-1, -1), SUBPIX_CRITERIA)
-    return out.reshape(-1, 2).astype(float)
+    moved = (out != start).any(axis=(1, 2))
+    return out.reshape(-1, 2).astype(float), moved
 
 
 def corner_std(image, uv, half_window, noise):
@@ -130,7 +134,7 @@ def corner_std(image, uv, half_window, noise):
         cov = n_inv @ m @ n_inv
         std = np.sqrt(np.stack([cov[:, 0, 0], cov[:, 1, 1]], -1))
     std = np.where(ok[:, None] & np.isfinite(std), std, np.inf)
-    return np.hypot(std, MODEL_STD_PX)
+    return np.hypot(std, MODEL_STD_PX_WINDOW / np.asarray(half_window, float)[:, None])
 
 
 def detect_corners(green, board, min_marker_px):
@@ -141,9 +145,9 @@ def detect_corners(green, board, min_marker_px):
         return empty_corners(len(quads), quads)
     half = half_windows_from_markers(uv, quads)
     image = np.ascontiguousarray(green.data, np.float32)
-    uv = subpix(image, uv, half)
+    uv, moved = subpix(image, uv, half)
     std = corner_std(image, uv, half, noise_model(image))
-    ok = np.isfinite(std).all(1)
+    ok = np.isfinite(std).all(1) & moved
     order = np.argsort(number[ok])
     return Corners(number[ok][order], uv[ok][order], std[ok][order],
                    ("aruco",) * int(ok.sum()), len(quads), quads)

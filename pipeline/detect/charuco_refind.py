@@ -11,14 +11,16 @@ calibrated) and measured where it is predicted:
    grid fitted to those neighbours gives there: the model's error is smooth, so measuring
    grows outwards ring by ring;
 3. cornerSubPix in the linear green channel, in a window of half the projected distance to the
-   corner's nearest marker corner, at least MIN_HALF_WINDOW px;
+   corner's nearest marker corner, at least MIN_HALF_WINDOW px (a corner nearer than
+   MIN_MARKER_GAP_PX to a marker corner is not measured);
 4. accepted only if it stayed within half the window of the prediction and the four squares
    around it show the checker (both white ones brighter than both black ones, contrast
    (W - B) / (W + B) at least MIN_CONTRAST, sampled half-way to the markers) and the four
    edges between them at mid-grey.
 
-Repeated until a round adds nothing. Corners of cv2.aruco that the pose rejects (further than
-the resection gate) are dropped.
+Repeated until a round adds nothing. The start corners (cv2.aruco's) are first measured again
+the same way at their own positions: those the pose rejects (further than the resection gate)
+or that fail the tests are dropped.
 """
 
 import numpy as np
@@ -28,6 +30,7 @@ from pipeline.detect.charuco_noise import noise_model
 from pipeline.orient.resection import robust_resection
 
 MIN_CONTRAST = 0.2
+MIN_MARKER_GAP_PX = 3.0  # corner to its nearest marker corner: nearer, it is not measured
 MAX_ROUNDS = 30
 NEIGHBOURHOOD = 2      # squares (Chebyshev) within which found corners correct a prediction
 GATE_FRACTION = 0.01   # resection gate: this fraction of the image diagonal, at least 5 px
@@ -61,13 +64,13 @@ def _geometry(board, camera, pose, numbers):
     marker = corners[:, None] + np.c_[gap * diag, np.zeros(4)][None]
     uv_m, ok_m = _project(camera, rot, centre, marker.reshape(-1, 3))
     dist = np.linalg.norm(uv_m.reshape(-1, 4, 2) - uv[:, None], axis=-1).min(axis=1)
-    half = np.clip(np.floor(0.5 * dist), 0, MAX_HALF_WINDOW).astype(int)
+    half = np.clip(np.floor(0.5 * dist), MIN_HALF_WINDOW, MAX_HALF_WINDOW).astype(int)
     sample = corners[:, None] + np.c_[0.5 * gap * np.r_[diag, sides], np.zeros(8)][None]
     uv_s, ok_s = _project(camera, rot, centre, sample.reshape(-1, 3))
     ij = board.grid[numbers]
     # Square (i + a, j + b) with a, b in {0, 1} holds the sample (2a - 1, 2b - 1).
     black = board.black(ij[:, 0, None] + (diag[:, 0] > 0), ij[:, 1, None] + (diag[:, 1] > 0))
-    ok &= ok_m.reshape(-1, 4).all(1) & ok_s.reshape(-1, 8).all(1) & (half >= MIN_HALF_WINDOW)
+    ok &= ok_m.reshape(-1, 4).all(1) & ok_s.reshape(-1, 8).all(1) & (dist >= MIN_MARKER_GAP_PX)
     return uv, ok, half, uv_s.reshape(-1, 8, 2) - uv[:, None], black
 
 
@@ -109,6 +112,44 @@ def _pose(board, camera, corners, rng):
                             threshold_px=gate)
 
 
+def _measure(image, noise, board, camera, pose, numbers, guess_shift):
+    """(numbers, uv, std) of the corners `numbers` measured at their predictions moved by
+    guess_shift (K, 2), those that pass the tests of the module docstring."""
+    uv, ok, half, offsets, black = _geometry(board, camera, pose, numbers)
+    guess = uv + guess_shift
+    h, w = image.shape
+    ok &= (guess >= half[:, None] + 1).all(1) & (guess[:, 0] < w - half - 2) & \
+        (guess[:, 1] < h - half - 2)  # the whole window inside the image
+    numbers, guess, half, offsets, black = (a[ok] for a in (numbers, guess, half, offsets,
+                                                            black))
+    q, moved = subpix(image, guess, half)
+    good = moved & (np.linalg.norm(q - guess, axis=1) <= 0.5 * half)
+    good &= _checker_ok(image, q, offsets, black)
+    std = corner_std(image, q[good], half[good], noise)
+    keep = np.isfinite(std).all(1)
+    return numbers[good][keep], q[good][keep], std[keep]
+
+
+def _merge(corners, numbers, uv, std, source):
+    number = np.r_[corners.number, numbers]
+    order = np.argsort(number)
+    sources = np.array(corners.source + (source,) * len(numbers), dtype=object)
+    return Corners(number[order], np.r_[corners.uv_px, uv][order],
+                   np.r_[corners.std_px, std][order], tuple(sources[order]),
+                   corners.n_markers, corners.marker_corners)
+
+
+def _verified(image, noise, board, camera, pose, corners):
+    """The start corners measured again where they are, in the model's window and with the
+    checker test: those cv2.aruco misplaced drop out."""
+    numbers, uv, std = _measure(image, noise, board, camera, pose, corners.number,
+                                corners.uv_px - _project(camera, pose.rotation, pose.exterior[:3],
+                                                         board.corners_m[corners.number])[0])
+    keep = np.isin(corners.number, numbers)
+    out = corners.subset(keep)
+    return Corners(out.number, uv, std, out.source, out.n_markers, out.marker_corners)
+
+
 def refind(green, board, camera, corners, rng=None):
     """All corners of the board measurable through `camera` (a pipeline.camera.Camera),
     starting from `corners` (a Corners of cv2.aruco or an earlier re-finding). Returns
@@ -121,7 +162,7 @@ def refind(green, board, camera, corners, rng=None):
     pose = _pose(board, camera, corners, rng)
     if not pose.ok:
         return corners, None
-    corners = corners.subset(pose.inliers)
+    corners = _verified(image, noise, board, camera, pose, corners.subset(pose.inliers))
     for _ in range(MAX_ROUNDS):
         todo = np.setdiff1d(np.arange(board.n_corners), corners.number)
         if not len(todo) or len(corners) < 4:
@@ -129,25 +170,10 @@ def refind(green, board, camera, corners, rng=None):
         pred_found, _ = _project(camera, pose.rotation, pose.exterior[:3],
                                  board.corners_m[corners.number])
         shift, has = _correction(board, corners.number, corners.uv_px - pred_found, todo)
-        uv, ok, half, offsets, black = _geometry(board, camera, pose, todo)
-        ok &= has
-        if not ok.any():
+        numbers, uv, std = _measure(image, noise, board, camera, pose, todo[has], shift[has])
+        if not len(numbers):
             break
-        todo, guess, half = todo[ok], uv[ok] + shift[ok], half[ok]
-        offsets, black = offsets[ok], black[ok]
-        q = subpix(image, guess, half)
-        good = (np.linalg.norm(q - guess, axis=1) <= 0.5 * half) & camera.on_sensor(q)
-        good &= _checker_ok(image, q, offsets, black)
-        if not good.any():
-            break
-        std = corner_std(image, q[good], half[good], noise)
-        keep = np.isfinite(std).all(1)
-        number = np.r_[corners.number, todo[good][keep]]
-        order = np.argsort(number)
-        corners = Corners(number[order], np.r_[corners.uv_px, q[good][keep]][order],
-                          np.r_[corners.std_px, std[keep]][order],
-                          tuple(np.array(corners.source + ("model",) * int(keep.sum()))[order]),
-                          corners.n_markers, corners.marker_corners)
+        corners = _merge(corners, numbers, uv, std, "model")
         refreshed = _pose(board, camera, corners, rng)
         if refreshed.ok:
             pose = refreshed

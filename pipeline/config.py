@@ -60,9 +60,9 @@ class CharucoConfig:
         if self.marker_m >= self.square_m:
             raise ConfigError(f"{key_path}.marker_m: {self.marker_m} m must be smaller than "
                               f"square_m ({self.square_m} m)")
-        from pipeline.detect.coded import get_dictionary  # cv2 only when a board is given
+        from pipeline.detect.charuco_board import dictionary  # cv2 only for a board
 
-        size = get_dictionary(self.dictionary).bytesList.shape[0]
+        size = dictionary(self.dictionary, f"{key_path}.dictionary").bytesList.shape[0]
         need = self.squares_x * self.squares_y // 2
         if size < need:
             raise ConfigError(f"{key_path}.dictionary: {self.dictionary} holds {size} "

@@ -27,6 +27,7 @@ from bench.peers.planar import opencv_error
 from bench.peers.result import to_opencv_frame
 from bench.peers.tables import markdown, num
 from pipeline import io
+from pipeline import results as results_file
 from pipeline.camera import Camera, image_centre_px
 from pipeline.detect.charuco import aruco_corners
 from pipeline.detect.charuco_board import Board
@@ -92,19 +93,21 @@ def _corner_rows(label, obs, table):
     return rows, extra
 
 
-def _ours(model, folder):
+def _ours(model, folder, refind=True):
+    """results.json of `fisheye run` on the block with `model` (None and the reason if it
+    failed); refind False: cv2.aruco's corners only (re-measured in green)."""
     data = yaml.safe_load((BLOCK / "config.yaml").read_text())
     data["camera"]["model"] = model
+    data["targets"]["charuco"]["refind"] = refind
     data["input"]["images"] = str(BLOCK / "images")
-    data["output"]["dir"] = str(folder / model)
-    path = folder / f"{model}.yaml"
+    label = model if refind else f"{model}_aruco"
+    data["output"]["dir"] = str(folder / label)
+    path = folder / f"{label}.yaml"
     path.write_text(yaml.safe_dump(data))
     summary = run_config(path)
     if summary.status != "ok":
         return None, summary.message
-    from pipeline import results as results_file
-
-    return results_file.read(folder / model / "results.json"), ""
+    return results_file.read(folder / label / "results.json"), ""
 
 
 def _rays(project_cv):
@@ -149,16 +152,19 @@ def main():
     corner_rows += rows
     with tempfile.TemporaryDirectory() as tmp:
         ours_obs = None
-        for model in MODELS:
-            result, message = _ours(model, Path(tmp))
+        runs = [(m, True) for m in MODELS] + [("equisolid", False)]
+        for model, refind in runs:
+            label = f"ours, {model}" + ("" if refind else ", cv2.aruco's corners only")
+            result, message = _ours(model, Path(tmp), refind)
             if result is None:
-                cal_rows.append((f"ours, {model}", "-", "-", "-", "-", message[:80]))
+                cal_rows.append((label, "-", "-", "-", "-", message[:80]))
                 continue
             g = grid_error(truth_lens(result.camera_model()), truth, GRID_DEG)
-            obs = io.read_observations(Path(tmp) / model / "observations.csv")
-            cal_rows.append((f"ours, {model}", len(obs), num(result.sigma0_px, 3),
-                             num(g.rms_px, 3), num(g.max_px, 3), ""))
-            if model == "equisolid":
+            folder = Path(tmp) / (model if refind else f"{model}_aruco")
+            obs = io.read_observations(folder / "observations.csv")
+            cal_rows.append((label, len(obs), num(result.sigma0_px, 3), num(g.rms_px, 3),
+                             num(g.max_px, 3), f"variance factor {result.variance_factor:.2f}"))
+            if model == "equisolid" and refind:
                 ours_obs = obs
         rows, extra_ours = _corner_rows("fisheye run (re-found)", ours_obs, table)
         corner_rows += rows

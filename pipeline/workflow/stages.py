@@ -136,9 +136,10 @@ def _detection_code():
     """The detection stage's code, so that a changed detector or matcher measures again."""
     import pipeline.detect
     import pipeline.match
+    from pipeline.workflow import charuco_run
     from pipeline.workflow import measure as measurement
 
-    return code_digest(pipeline.detect, pipeline.match, measurement, io)
+    return code_digest(pipeline.detect, pipeline.match, measurement, charuco_run, io)
 
 
 def _image_summary(folder):

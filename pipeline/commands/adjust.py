@@ -39,6 +39,10 @@ def main(args):
     check_observation_file(_input(cfg, "observations"), cfg.memory_gb)  # before reading it
     observations = io.read_observations(_input(cfg, "observations"))
     reference = io.read_reference(cfg.input.reference) if cfg.input.reference else None
+    if cfg.targets.charuco is not None:  # the board's layout is the reference
+        from pipeline.workflow.charuco_run import board_setup
+
+        cfg, reference = board_setup(cfg, reference)
     distances = io.read_distances(cfg.input.distances) \
         if cfg.input.distances and reference is None else None
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -34,7 +34,7 @@ def corner_rows(name, corners):
 
 
 def measure_corners(name, green, cfg, camera):
-    """(rows, summary) of one image: cv2.aruco corners, re-found through `camera`."""
+    """(rows, summary, Corners) of one image: cv2.aruco corners, re-found through `camera`."""
     board = Board(cfg.targets.charuco)
     corners = detect_corners(green, board, cfg.targets.min_marker_px)
     n_aruco = len(corners)
@@ -46,7 +46,7 @@ def measure_corners(name, green, cfg, camera):
                                                                for s in corners.source),
                "unmatched": 0, "rejected": 0, "markers_rejected": 0,
                "message": "" if ok else f"{len(corners)} ChArUco corners, fewer than 4"}
-    return corner_rows(name, corners), summary
+    return corner_rows(name, corners), summary, corners
 
 
 def board_setup(cfg, reference):

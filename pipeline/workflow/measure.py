@@ -130,7 +130,11 @@ def _measure(name, green, job):
     if cfg.targets.charuco is not None:  # ChArUco corners instead of discs
         from pipeline.workflow.charuco_run import measure_corners
 
-        rows, summary = measure_corners(name, green, cfg, nominal_camera(cam))
+        rows, summary, corners = measure_corners(name, green, cfg, nominal_camera(cam))
+        if job.overlay_dir:
+            from pipeline.detect.charuco_overlay import draw_corners
+
+            overlay.write(Path(job.overlay_dir) / f"{name}.jpg", draw_corners(green.data, corners))
         return ImageResult(name, [r + [""] * (len(QUALITY_COLUMNS) - 1) for r in rows],
                            summary=summary)
     det = detect(green, cfg.targets)

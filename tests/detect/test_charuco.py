@@ -123,3 +123,15 @@ def test_corner_std_noise_part_matches_monte_carlo(monkeypatch):
     scatter = np.std(np.array(found), axis=0)
     assert np.abs(np.mean(found, axis=0) - centre).max() < 0.05  # cornerSubPix's own bias
     assert np.allclose(np.mean(predicted, axis=0), scatter, rtol=0.2)
+
+
+def test_overlay_marks_each_corner_in_its_colour():
+    from pipeline.detect.charuco_overlay import COLOURS, draw_corners
+
+    _, images = _images()
+    green = read_green(images[0])
+    corners = detect_corners(green, BOARD, 8.0)
+    img = draw_corners(green.data, corners)
+    assert img.shape == green.shape + (3,)
+    u, v = np.rint(corners.uv_px[0]).astype(int)
+    assert tuple(img[v, u + 2]) == COLOURS["aruco"]  # on the arm of its cross

@@ -135,3 +135,26 @@ def test_overlay_marks_each_corner_in_its_colour():
     assert img.shape == green.shape + (3,)
     u, v = np.rint(corners.uv_px[0]).astype(int)
     assert tuple(img[v, u + 2]) == COLOURS["aruco"]  # on the arm of its cross
+
+
+def test_refinding_measures_corners_past_90_degrees(tmp_path):
+    from pipeline.synth.charuco import write_charuco_block
+    from pipeline.synth.config import synth_config
+
+    cfg = synth_config({"camera": {"width_px": 1125, "height_px": 750, "pixel_size_mm": 0.032,
+                                   "model": "equidistant", "field_of_view_deg": 190.0},
+                        "charuco": {"views": 6, "max_incidence_deg": 85.0, "distance_m": 0.45},
+                        "render": {"supersample": 4}})
+    write_charuco_block(cfg, tmp_path, views=())  # the truth first: which views reach past 90
+    table = truth_table(tmp_path)
+    wide = sorted({image for (image, _), (_, alpha) in table.items() if alpha > 90})[:2]
+    write_charuco_block(cfg, tmp_path, views=[int(name.split("_")[1]) for name in wide])
+    camera, beyond = truth_camera(tmp_path), []
+    for name in wide:
+        green = read_green(tmp_path / "images" / f"{name}.png")
+        found, _ = refind(green, BOARD, camera, detect_corners(green, BOARD, 8.0))
+        err, inc = _errors(found, name, table)
+        assert np.abs(err).max() < 0.5
+        beyond.append(np.linalg.norm(err[inc > 90], axis=1))
+    beyond = np.concatenate(beyond)
+    assert len(beyond) >= 5 and np.sqrt(np.mean(beyond**2)) < 0.15

@@ -40,7 +40,7 @@ class Corners:
     std_px: np.ndarray
     source: tuple
     n_markers: int = 0
-    marker_corners: np.ndarray = None  # (M, 4, 2) px of the decoded markers
+    marker_corners: np.ndarray | None = None  # (M, 4, 2) px of the decoded markers
 
     def __len__(self):
         return len(self.number)

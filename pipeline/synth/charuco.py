@@ -5,8 +5,10 @@ The object frame is the board's (pipeline.detect.charuco_board): camera poses ar
 Per pixel: the green-channel ray of the truth camera meets the board plane, and the printed
 reflectance is sampled there; pixels whose 3 x 3 footprint samples (through the local affine
 map pixel -> board, from central differences) disagree are averaged over supersample^2
-sub-samples. Beyond the field of view the image is dark. One grey for all three channels (no
-chromatic aberration: the detector reads green). The sensor (blur, noise, sRGB) is sensor.py's.
+sub-samples. The board's plane beyond its white margin has the `background` reflectance;
+rays that miss the plane, and everything beyond the field of view, are dark. One grey for
+all three channels (no chromatic aberration: the detector reads green). The sensor (blur,
+noise, sRGB) is sensor.py's.
 
     images/view_00.png ...   truth/observations.csv (every visible corner: exact projection,
     incidence_deg, obliquity_deg, square_px), truth/camera.json, truth/reference.csv (the

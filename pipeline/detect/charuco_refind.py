@@ -15,8 +15,9 @@ calibrated) and measured where it is predicted:
    MIN_MARKER_GAP_PX to a marker corner is not measured);
 4. accepted only if it stayed within half the window of the prediction and the four squares
    around it show the checker (both white ones brighter than both black ones, contrast
-   (W - B) / (W + B) at least MIN_CONTRAST, sampled half-way to the markers) and the four
-   edges between them at mid-grey.
+   (W - B) / (W + B) at least MIN_CONTRAST, sampled half-way to the markers), the four
+   edges between them at mid-grey, and no pixel of the window below a quarter of the black
+   squares' level less 5 noise sigmas (the window would reach past the image circle).
 
 Repeated until a round adds nothing. The start corners (cv2.aruco's) are first measured again
 the same way at their own positions: those the pose rejects (further than the resection gate)
@@ -30,6 +31,7 @@ from pipeline.detect.charuco_noise import noise_model
 from pipeline.orient.resection import robust_resection
 
 MIN_CONTRAST = 0.2
+CLIP_FRACTION = 0.25
 MIN_MARKER_GAP_PX = 3.0  # corner to its nearest marker corner: nearer, it is not measured
 MAX_ROUNDS = 30
 NEIGHBOURHOOD = 2      # squares (Chebyshev) within which found corners correct a prediction
@@ -88,6 +90,23 @@ def _checker_ok(image, uv, offsets, black):
     return (step > MIN_CONTRAST * (bright + dark)) & level
 
 
+def _unclipped(image, uv, half, offsets, black, noise):
+    """No pixel of the window below CLIP_FRACTION of the corner's black squares less 5 noise
+    sigmas: the window does not reach past the image circle or into a shadow. (The black
+    samples are blurred towards white in small windows: hence a fraction well below 1.)"""
+    values = _bilinear(image, uv[:, None] + offsets[:, :4])
+    dark = np.where(black, values, np.inf).min(axis=1)
+    big = int(half.max())
+    oy, ox = np.mgrid[-big:big + 1, -big:big + 1]
+    inside = np.maximum(np.abs(ox), np.abs(oy)) <= half[:, None, None]
+    h, w = image.shape
+    px = np.clip(np.rint(uv[:, 0, None, None]).astype(int) + ox, 0, w - 1)
+    py = np.clip(np.rint(uv[:, 1, None, None]).astype(int) + oy, 0, h - 1)
+    lowest = np.where(inside, image[py, px], np.inf).min(axis=(1, 2))
+    sigma = np.sqrt(noise[0] * np.maximum(dark, 0) + noise[1])
+    return lowest >= CLIP_FRACTION * dark - 5 * sigma
+
+
 def _correction(board, found, resid, candidates):
     """The residual (found - predicted) expected at each candidate: a plane in the board grid
     fitted to the found corners within NEIGHBOURHOOD squares (it extrapolates the model
@@ -122,9 +141,12 @@ def _measure(image, noise, board, camera, pose, numbers, guess_shift):
         (guess[:, 1] < h - half - 2)  # the whole window inside the image
     numbers, guess, half, offsets, black = (a[ok] for a in (numbers, guess, half, offsets,
                                                             black))
+    if not len(numbers):
+        return numbers, np.zeros((0, 2)), np.zeros((0, 2))
     q, moved = subpix(image, guess, half)
     good = moved & (np.linalg.norm(q - guess, axis=1) <= 0.5 * half)
-    good &= _checker_ok(image, q, offsets, black)
+    good &= _checker_ok(image, q, offsets, black) & _unclipped(image, q, half, offsets, black,
+                                                                noise)
     std = corner_std(image, q[good], half[good], noise)
     keep = np.isfinite(std).all(1)
     return numbers[good][keep], q[good][keep], std[keep]

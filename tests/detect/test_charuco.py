@@ -158,3 +158,17 @@ def test_refinding_measures_corners_past_90_degrees(tmp_path):
         beyond.append(np.linalg.norm(err[inc > 90], axis=1))
     beyond = np.concatenate(beyond)
     assert len(beyond) >= 5 and np.sqrt(np.mean(beyond**2)) < 0.15
+
+
+def test_a_window_reaching_past_the_image_circle_is_refused():
+    from pipeline.detect.charuco_refind import _unclipped
+
+    rng = np.random.default_rng(3)
+    image = _corner_image(rng, 5e-5, 1e-7, (20.0, 20.0))
+    offsets = np.array([[[-3, -3], [3, -3], [-3, 3], [3, 3]]], float)
+    black = np.array([[False, True, True, False]])  # (u - c) (v - c) > 0 is white here
+    args = (np.array([[20.0, 20.0]]), np.array([5]), offsets, black, (5e-5, 1e-7))
+    assert _unclipped(image, *args).all()
+    clipped = image.copy()
+    clipped[:, 24:] = 0.0  # the dark beyond the image circle, 4 px from the corner
+    assert not _unclipped(clipped, *args).any()

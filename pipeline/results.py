@@ -13,24 +13,13 @@ import numpy as np
 from pipeline import io
 from pipeline.camera import EXTERIOR_NAMES, PARAM_NAMES, Camera, gon_to_rad, object_to_camera
 from pipeline.errors import InputError
+from pipeline.results_points import XYZ, Estimate, ObjectPoint, PointTable
+from pipeline.results_points import need as _need
+from pipeline.results_points import number as _number
 
-XYZ = ("X", "Y", "Z")
+__all__ = ["XYZ", "Estimate", "ObjectPoint", "PointTable", "ResidualTable", "Results",
+           "Sensor", "read", "write", "write_points"]
 PARAMETER = "camera parameter"
-
-
-def _need(mapping, key, where):
-    if not isinstance(mapping, dict):
-        raise InputError(f"{where}: expected a JSON object")
-    if key not in mapping:
-        raise InputError(f"{where}: missing key {key!r}; expected a results.json "
-                         "(docs/conventions.md) written by `fisheye adjust` or `fisheye run`")
-    return mapping[key]
-
-
-def _number(value, where):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-        raise InputError(f"{where}: expected a finite number, got {value!r}")
-    return value
 
 
 def _mapping(data, key, where):
@@ -45,22 +34,6 @@ def _list(data, key, where):
     if not isinstance(value, list):
         raise InputError(f"{where}.{key}: expected a JSON list")
     return value
-
-
-@dataclass(frozen=True)
-class Estimate:
-    """An adjusted value and its a posteriori standard deviation (0 for a fixed one)."""
-
-    value: float
-    std: float
-
-    def to_json(self):
-        return {"value": self.value, "std": self.std}
-
-    @classmethod
-    def from_json(cls, data, where):
-        return cls(_number(_need(data, "value", where), f"{where}.value"),
-                   _number(_need(data, "std", where), f"{where}.std"))
 
 
 def _estimates(data, names, what, where, required=True):
@@ -102,20 +75,6 @@ class Sensor:
 
 
 @dataclass(frozen=True)
-class ObjectPoint:
-    xyz: tuple            # three Estimates X, Y, Z [m]
-    role: str             # control | check | tie
-
-    def to_json(self):
-        return {**{ax: e.to_json() for ax, e in zip(XYZ, self.xyz)}, "role": self.role}
-
-    @classmethod
-    def from_json(cls, data, where):
-        return cls(tuple(Estimate.from_json(_need(data, ax, where), f"{where}.{ax}")
-                         for ax in XYZ), _need(data, "role", where))
-
-
-@dataclass(frozen=True)
 class ResidualTable:
     """The image residuals of the used observations (not in results.json)."""
 
@@ -150,7 +109,7 @@ class Results:
     interior_common: dict         # {parameter: Estimate}
     interior_per_image: dict      # {image: {parameter: Estimate}}
     images: dict                  # {image: {exterior name: Estimate}} m and gon
-    points: dict                  # {point id: ObjectPoint}
+    points: PointTable            # {point id: ObjectPoint}; a dict is converted
     object_precision_rms_mm: dict  # {X, Y, Z: float}
     correlations: tuple           # ({"a", "b", "r"}, ...) strongest first
     outliers: tuple               # ({"image", "id", "normalized_residual"}, ...)
@@ -171,6 +130,9 @@ class Results:
     survey: dict = field(default_factory=dict)  # SURVEY keys present (run without a survey)
     residual_table: ResidualTable | None = field(default=None, compare=False, repr=False)
 
+    def __post_init__(self):
+        object.__setattr__(self, "points", PointTable.from_points(self.points))
+
     def to_json(self):
         out = {k: getattr(self, k) for k in SCALARS}
         out.update({
@@ -178,7 +140,7 @@ class Results:
                          "per_image": {image: _estimates_json(e)
                                        for image, e in self.interior_per_image.items()}},
             "images": {image: _estimates_json(e) for image, e in self.images.items()},
-            "points": {pid: p.to_json() for pid, p in self.points.items()},
+            "points": self.points.to_json(),
             "object_precision_rms_mm": dict(self.object_precision_rms_mm),
             "correlations": [dict(c) for c in self.correlations],
             "outliers": [dict(o) for o in self.outliers],
@@ -214,8 +176,7 @@ class Results:
             images={image: _estimates(e, EXTERIOR_NAMES, "exterior orientation element",
                                       f"{where}: images.{image}")
                     for image, e in _mapping(data, "images", where).items()},
-            points={pid: ObjectPoint.from_json(p, f"{where}: points.{pid}")
-                    for pid, p in _mapping(data, "points", where).items()},
+            points=PointTable.from_json(_mapping(data, "points", where), f"{where}: points"),
             object_precision_rms_mm=_mapping(data, "object_precision_rms_mm", where),
             correlations=tuple(_list(data, "correlations", where)),
             outliers=tuple(_list(data, "outliers", where)),
@@ -248,11 +209,7 @@ class Results:
 
     def point_arrays(self):
         """(ids, xyz (N, 3) m, std (N, 3) m, roles) of the adjusted object points."""
-        ids = tuple(self.points)
-        xyz = np.array([[e.value for e in self.points[i].xyz] for i in ids], float)
-        std = np.array([[e.std for e in self.points[i].xyz] for i in ids], float)
-        return ids, xyz.reshape(-1, 3), std.reshape(-1, 3), tuple(self.points[i].role
-                                                                  for i in ids)
+        return self.points.arrays()
 
     def removed(self):
         """{(image, id)} of the observations removed as outliers."""

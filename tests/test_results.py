@@ -60,3 +60,31 @@ def test_a_missing_key_names_the_file_and_the_key(adjusted, tmp_path, key, holde
     file.write_text(json.dumps(data), encoding="utf-8")
     with pytest.raises(InputError, match=rf"^{file}: .*'{key}'"):
         results.read(file)
+
+
+def test_the_point_table_is_the_mapping_of_object_points(adjusted):
+    res, _ = adjusted
+    table = res.points
+    assert isinstance(table, results.PointTable)
+    pid = table.ids[7]
+    point = table[pid]
+    assert isinstance(point, results.ObjectPoint) and point.role == table.roles[7]
+    assert [e.value for e in point.xyz] == table.xyz_m[7].tolist()
+    as_dict = {p: table[p] for p in table}
+    assert results.PointTable.from_points(as_dict) == table
+    assert table.to_json() == {p: o.to_json() for p, o in as_dict.items()}
+
+
+@pytest.mark.parametrize("bad, match", [
+    (lambda p: p["X"].update(value="1.0"), r"X\.value: expected a finite number"),
+    (lambda p: p["Y"].update(std=True), r"Y\.std: expected a finite number"),
+    (lambda p: p.pop("Z"), r"missing key 'Z'"),
+])
+def test_a_bad_point_entry_names_the_point_and_the_value(adjusted, tmp_path, bad, match):
+    data = adjusted[0].to_json()
+    pid = list(data["points"])[3]
+    bad(data["points"][pid])
+    file = tmp_path / "results.json"
+    file.write_text(json.dumps(data), encoding="utf-8")
+    with pytest.raises(InputError, match=rf"^{file}: points\.{pid}.*{match}"):
+        results.read(file)

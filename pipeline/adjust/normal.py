@@ -25,6 +25,7 @@ from scipy.linalg import cho_factor, cho_solve, lapack
 from threadpoolctl import threadpool_limits
 
 from pipeline.adjust.pairs import index_sum, pair_sums
+from pipeline.adjust.small import bmm, inverse_sym3, tmm, tmv
 from pipeline.errors import ConvergenceError
 from pipeline.orient import geometry
 
@@ -54,12 +55,15 @@ def linearise(layout, state):
         state.params[a])
     w = 1.0 / layout.sigma_px
     residual = layout.uv_px - uv
-    jr = np.concatenate([d_ext, d_params[:, :, layout.est_index]], axis=2) * w[:, :, None]
-    jp = d_point * (w * layout.point_free[p][:, None])[:, :, None]
+    est = layout.est_index
+    jr = np.empty(d_ext.shape[:2] + (6 + len(est),))
+    np.multiply(d_ext, w[:, :, None], out=jr[:, :, :6])
+    np.multiply(d_params[:, :, est], w[:, :, None], out=jr[:, :, 6:])
+    d_point *= (w * layout.point_free[p][:, None])[:, :, None]
     prior_w = np.where(layout.weighted[:, None], 1.0 / layout.point_sigma_m, 0.0)
     prior_w = np.nan_to_num(prior_w)
     prior_lw = np.nan_to_num((layout.point_reference - state.points) * prior_w)
-    return Linearisation(residual, valid, jr, jp, residual * w, prior_w, prior_lw)
+    return Linearisation(residual, valid, jr, d_point, residual * w, prior_w, prior_lw)
 
 
 def matvec(a, b):
@@ -89,6 +93,17 @@ def per_image_products(left, right, layout):
     return out
 
 
+def local_columns(layout):
+    """(own, shared) local columns of an image as slices where they are contiguous (a
+    common interior: 0:6 and 6:6 + k), else index arrays: slices take views, not copies."""
+    out = []
+    for mask in (~layout.shared_local, layout.shared_local):
+        idx = np.flatnonzero(mask)
+        contiguous = len(idx) and idx[-1] - idx[0] + 1 == len(idx)
+        out.append(slice(idx[0], idx[-1] + 1) if contiguous else idx)
+    return tuple(out)
+
+
 def gather_reduced(x, layout):
     """(N, 6 + k, ...) entries of a reduced vector for each observation's image."""
     return x[layout.cols[layout.obs_image]]
@@ -109,17 +124,16 @@ class Normals:
         blocks = per_image_products(lin.jr, lin.jr, layout)
         for a in range(layout.n_images):
             self.nrr[np.ix_(cols[a], cols[a])] += blocks[a]
-        jr_t, jp_t = np.swapaxes(lin.jr, 1, 2), np.swapaxes(lin.jp, 1, 2)
-        self.br = scatter_reduced(matvec(jr_t, lin.lw), layout)
-        npp = scatter_points(jp_t @ lin.jp, layout)
+        self.br = scatter_reduced(tmv(lin.jr, lin.lw), layout)
+        npp = scatter_points(tmm(lin.jp, lin.jp), layout)
         npp[:, [0, 1, 2], [0, 1, 2]] += lin.prior_w**2
         npp[~layout.point_free] = np.eye(3)  # fixed points: placeholders, never used
         self.npp = npp
-        self.bp = scatter_points(matvec(jp_t, lin.lw), layout)
+        self.bp = scatter_points(tmv(lin.jp, lin.lw), layout)
         self.bp += lin.prior_w * lin.prior_lw
-        shared = layout.shared_local
-        self.wo = jp_t @ lin.jr[:, :, ~shared]
-        self.ws = scatter_points(jp_t @ lin.jr[:, :, shared], layout)
+        own, shared = local_columns(layout)
+        self.wo = tmm(lin.jp, lin.jr[:, :, own])
+        self.ws = scatter_points(tmm(lin.jp, lin.jr[:, :, shared]), layout)
 
     def check_points_determined(self):
         """ConvergenceError for points whose rays are (nearly) parallel: a singular block."""
@@ -141,9 +155,9 @@ class Normals:
         layout = self.layout
         npp = self.npp.copy()
         npp[:, [0, 1, 2], [0, 1, 2]] *= 1.0 + damping
-        ninv = np.linalg.inv(npp)
-        vo = ninv[layout.obs_point] @ self.wo  # N_pp^-1 N_pr, own columns (N, 3, ko)
-        vs = ninv @ self.ws                    # shared columns, per point (P, 3, g)
+        ninv = inverse_sym3(npp)
+        vo = bmm(ninv[layout.obs_point], self.wo)  # N_pp^-1 N_pr, own columns (N, 3, ko)
+        vs = bmm(ninv, self.ws)                    # shared columns, per point (P, 3, g)
         s = self.nrr.copy()
         s[np.diag_indices_from(s)] *= 1.0 + damping
         plan, own = layout.plan, layout.own_cols

@@ -27,7 +27,7 @@ from pipeline.camera import (
     rad_to_gon,
 )
 from pipeline.orient.geometry import rotation_from_vector
-from pipeline.results import Estimate, ObjectPoint, ResidualTable, Results, Sensor
+from pipeline.results import Estimate, PointTable, ResidualTable, Results, Sensor
 
 
 def _angle_jacobian(rotation, eps=1e-6):
@@ -199,8 +199,8 @@ class AdjustmentResult:
         return {"n": len(ids), "rms_mm": dict(zip("XYZ", map(float, rms))),
                 "transform": "similarity" if free else "none",
                 "fitted_on": int(fit.sum()) if free else 0,
-                "points": {pid: dict(zip(("dX", "dY", "dZ"), map(float, d)))
-                           for pid, d in zip(ids, diff_mm)}}
+                "points": {pid: {"dX": d[0], "dY": d[1], "dZ": d[2]}
+                           for pid, d in zip(ids, diff_mm.tolist())}}
 
     def _max_incidence_deg(self):
         """The widest ray of any used observation: the calibrated field (for exports)."""
@@ -231,9 +231,8 @@ class AdjustmentResult:
             sigma0_px=float(self.sigma0_px), n_observations=int(layout.n_equations()),
             n_unknowns=int(layout.n_unknowns()), redundancy=int(self.cov.redundancy),
             interior_common=common, interior_per_image=per_image, images=self._exteriors(),
-            points={pid: ObjectPoint(tuple(_entry(self.state.points[p, i], point_std[p, i])
-                                           for i in range(3)), layout.roles[p])
-                    for p, pid in enumerate(layout.point_ids)},
+            points=PointTable(layout.point_ids, self.state.points,
+                              np.where(np.isfinite(point_std), point_std, 0.0), layout.roles),
             object_precision_rms_mm=dict(zip("XYZ", map(float, prec))),
             correlations=tuple(correlations(self.cov.m, reduced_labels(layout)[offset:], offset)
                                if layout.n_cam else ()),

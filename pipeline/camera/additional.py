@@ -21,41 +21,53 @@ GROUPS = {
 }
 
 
-def _unpack(b, params):
+def correction_terms(xb, yb, params, derivatives=True):
+    """dx, dy and, with `derivatives`, (ddx/dxb, ddx/dyb, ddy/dxb, ddy/dyb) for reduced
+    coordinates xb, yb (...) as separate arrays: the one formula behind correction and
+    dcorrection_db, and the Jacobian of the projection (component arrays, no (..., 2, 2)
+    temporaries)."""
     p = np.asarray(params, dtype=float)
-    xb, yb = b[..., 0], b[..., 1]
-    return xb, yb, xb * xb + yb * yb, [p[..., i] for i in range(3, 10)]
+    a1, a2, a3, b1, b2, c1, c2 = (p[..., i] for i in range(3, 10))
+    s = xb * xb + yb * yb
+    radial = s * (a1 + s * (a2 + s * a3))
+    xy2 = 2 * xb * yb
+    dx = xb * radial + b1 * (s + 2 * xb * xb) + b2 * xy2 + c1 * xb + c2 * yb
+    dy = yb * radial + b1 * xy2 + b2 * (s + 2 * yb * yb)
+    if not derivatives:
+        return dx, dy, None
+    dradial_ds = a1 + s * (2 * a2 + 3 * a3 * s)
+    cross = xy2 * dradial_ds + 2 * b1 * yb + 2 * b2 * xb
+    dxx = radial + 2 * xb * xb * dradial_ds + 6 * b1 * xb + 2 * b2 * yb + c1
+    dyy = radial + 2 * yb * yb * dradial_ds + 2 * b1 * xb + 6 * b2 * yb
+    return dx, dy, (dxx, cross + c2, cross, dyy)
 
 
 def correction(b, params):
     """(dx, dy) as (..., 2)."""
-    xb, yb, s, (a1, a2, a3, b1, b2, c1, c2) = _unpack(b, params)
-    radial = a1 * s + a2 * s**2 + a3 * s**3
-    dx = xb * radial + b1 * (s + 2 * xb * xb) + 2 * b2 * xb * yb + c1 * xb + c2 * yb
-    dy = yb * radial + 2 * b1 * xb * yb + b2 * (s + 2 * yb * yb)
+    dx, dy, _ = correction_terms(b[..., 0], b[..., 1], params, derivatives=False)
     return np.stack([dx, dy], axis=-1)
 
 
 def dcorrection_db(b, params):
     """d(dx, dy)/d(xb, yb) as (..., 2, 2)."""
-    xb, yb, s, (a1, a2, a3, b1, b2, c1, c2) = _unpack(b, params)
-    radial = a1 * s + a2 * s**2 + a3 * s**3
-    dradial_ds = a1 + 2 * a2 * s + 3 * a3 * s**2
-    dxx = radial + 2 * xb * xb * dradial_ds + 6 * b1 * xb + 2 * b2 * yb + c1
-    dxy = 2 * xb * yb * dradial_ds + 2 * b1 * yb + 2 * b2 * xb + c2
-    dyx = 2 * xb * yb * dradial_ds + 2 * b1 * yb + 2 * b2 * xb
-    dyy = radial + 2 * yb * yb * dradial_ds + 2 * b1 * xb + 6 * b2 * yb
-    return np.stack([np.stack([dxx, dxy], -1), np.stack([dyx, dyy], -1)], -2)
+    _, _, (dxx, dxy, dyx, dyy) = correction_terms(b[..., 0], b[..., 1], params)
+    return np.stack([dxx, dxy, dyx, dyy], -1).reshape(dxx.shape + (2, 2))
+
+
+def dcorrection_dap_into(out, xb, yb):
+    """Write d(dx, dy)/d(A1, A2, A3, B1, B2, C1, C2) into out (..., 2, 7)."""
+    s = xb * xb + yb * yb
+    s2 = s * s
+    xy2 = 2 * xb * yb
+    out[..., 0, :] = np.stack([xb * s, xb * s2, xb * s2 * s, s + 2 * xb * xb, xy2, xb, yb], -1)
+    out[..., 1, :5] = np.stack([yb * s, yb * s2, yb * s2 * s, xy2, s + 2 * yb * yb], -1)
+    out[..., 1, 5:] = 0.0
+    return out
 
 
 def dcorrection_dap(b):
     """d(dx, dy)/d(A1, A2, A3, B1, B2, C1, C2) as (..., 2, 7); linear in the parameters."""
-    xb, yb = b[..., 0], b[..., 1]
-    s = xb * xb + yb * yb
-    zero = np.zeros_like(xb)
-    row_x = [xb * s, xb * s**2, xb * s**3, s + 2 * xb * xb, 2 * xb * yb, xb, yb]
-    row_y = [yb * s, yb * s**2, yb * s**3, 2 * xb * yb, s + 2 * yb * yb, zero, zero]
-    return np.stack([np.stack(row_x, -1), np.stack(row_y, -1)], -2)
+    return dcorrection_dap_into(np.empty(b.shape[:-1] + (2, 7)), b[..., 0], b[..., 1])
 
 
 def _solve_2x2(jac, rhs):

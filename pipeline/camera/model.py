@@ -61,31 +61,50 @@ def project(model, points_cam, params):
 
 
 def project_with_jacobians(model, points_cam, params):
-    """Like :func:`project`, plus dq_dparams (..., 2, 10) and dq_dpoint (..., 2, 3)."""
+    """Like :func:`project`, plus dq_dparams (..., 2, 10) and dq_dpoint (..., 2, 3).
+
+    Computed on component arrays (x, y, z each (...)): for the 90,000 observations of a
+    block, (..., 2, 3) broadcasting and batched 2 x 2 products cost several times more."""
     projection = get_projection(model)
     params = np.asarray(params, dtype=float)
+    p = np.asarray(points_cam, dtype=float)
+    shape = np.broadcast_shapes(p.shape[:-1], params.shape[:-1])
+    p = np.broadcast_to(p, shape + (3,))
+    params = np.broadcast_to(params, shape + (params.shape[-1],))
     c = params[..., 0]
-    b, valid, t, h, u, norm = _reduced(projection, points_cam, c)
-    xy = params[..., 1:3] + b + additional.correction(b, params)
+    norm = np.sqrt(p[..., 0] ** 2 + p[..., 1] ** 2 + p[..., 2] ** 2)
+    inv = 1.0 / np.where(norm > 0, norm, 1.0)
+    ux, uy, uz = p[..., 0] * inv, p[..., 1] * inv, p[..., 2] * inv
+    t = -uz
+    valid = (norm > 0) & projection.valid_incidence(np.arccos(np.clip(t, -1.0, 1.0)))
+    t = np.where(valid, t, 1.0)  # finite placeholders where invalid (masked)
+    h, dh = projection.h(t), projection.dh_dt(t)
+    ch = c * h
+    xb, yb = ch * ux, ch * uy
+    dx, dy, (mxx, mxy, myx, myy) = additional.correction_terms(xb, yb, params)
+    mxx, myy = mxx + 1.0, myy + 1.0  # dq/db = I + d correction / db
+    xy = np.stack([params[..., 1] + xb + dx, params[..., 2] + yb + dy], axis=-1)
 
-    dq_db = np.eye(2) + additional.dcorrection_db(b, params)  # (..., 2, 2)
-    # db/dP = c [h'(t) q (x) dt/dP + h dq/dP] with q = u[:2], dt/dP = (-e_z - t u) / |P|.
-    e_z = np.array([0.0, 0.0, 1.0])
-    dt_dp = (-e_z - t[..., None] * u) / norm[..., None]
-    dq_dp = (np.eye(3)[:2] - u[..., :2, None] * u[..., None, :]) / norm[..., None, None]
-    dh = projection.dh_dt(t)
-    db_dp = c[..., None, None] * (
-        dh[..., None, None] * u[..., :2, None] * dt_dp[..., None, :] + h[..., None, None] * dq_dp
-    )
-    dq_dpoint = dq_db @ db_dp
-
-    shape = np.broadcast_shapes(xy.shape[:-1]) + (2, len(PARAM_NAMES))
-    dq_dparams = np.zeros(shape)
-    db_dc = (h[..., None] * u[..., :2])
-    dq_dparams[..., 0] = (dq_db @ db_dc[..., None])[..., 0]
-    dq_dparams[..., 0, 1] = 1.0
-    dq_dparams[..., 1, 2] = 1.0
-    dq_dparams[..., 3:] = additional.dcorrection_dap(b)
+    # db/dP = c [h'(t) q dt/dP^T + h dq/dP] with q = (ux, uy), dt/dP = (-e_z - t u) / |P|,
+    # dq/dP = (I[:2] - q u^T) / |P|.
+    g = c * dh * inv
+    cx, cy = g * ux, g * uy  # c h' q / |P|
+    dt = (-t * ux, -t * uy, -1.0 - t * uz)
+    hi = ch * inv
+    u = (ux, uy, uz)
+    dbx = [cx * dt[k] - hi * ux * u[k] for k in range(3)]
+    dby = [cy * dt[k] - hi * uy * u[k] for k in range(3)]
+    dbx[0] = dbx[0] + hi
+    dby[1] = dby[1] + hi
+    dq_dpoint = np.empty(shape + (2, 3))
+    for k in range(3):
+        dq_dpoint[..., 0, k] = mxx * dbx[k] + mxy * dby[k]
+        dq_dpoint[..., 1, k] = myx * dbx[k] + myy * dby[k]
+    dq_dparams = np.empty(shape + (2, len(PARAM_NAMES)))
+    dq_dparams[..., 0, 0] = (mxx * ux + mxy * uy) * h  # db/dc = h q
+    dq_dparams[..., 1, 0] = (myx * ux + myy * uy) * h
+    dq_dparams[..., :, 1:3] = np.eye(2)
+    additional.dcorrection_dap_into(dq_dparams[..., 3:], xb, yb)
     return xy, valid, dq_dparams, dq_dpoint
 
 

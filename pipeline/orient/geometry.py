@@ -32,13 +32,6 @@ def rotation_from_vector(theta):
     return np.eye(3) + a * k + b * (k @ k)
 
 
-def _px(values_mm, pixel_size_mm, axis):
-    """Scale axis `axis` (of length 2: x', y') to pixels: u = x'/p, v = -y'/p (plus offsets)."""
-    shape = [1] * values_mm.ndim
-    shape[axis] = 2
-    return values_mm * (np.array([1.0, -1.0]) / pixel_size_mm).reshape(shape)
-
-
 def camera_points(points_obj, rotation, centre):
     """x = R^T (X - X0) for matching leading axes."""
     d = np.asarray(points_obj, dtype=float) - centre
@@ -65,13 +58,26 @@ def linearise(model, sensor, points_obj, rotation, centre, params):
     width, height, pitch = sensor
     p_cam = camera_points(points_obj, rotation, centre)
     xy, valid, dq_dparams, dq_dpcam = project_with_jacobians(model, p_cam, params)
-    d_point = dq_dpcam @ np.swapaxes(rotation, -1, -2)
-    # x = (R exp[theta])^T d = x + [x]x theta to first order.
-    d_theta = dq_dpcam @ skew(p_cam)
-    d_exterior = np.concatenate([-d_point, d_theta], axis=-1)
+    scale = np.array([1.0, -1.0]) / pitch  # mm -> px per image axis (_px)
+    dq_dpcam *= scale[:, None]
+    shape = dq_dpcam.shape[:-1]
+    rot = np.broadcast_to(rotation, p_cam.shape[:-1] + (3, 3))
+    d_point = np.empty(shape + (3,))
+    d_exterior = np.empty(shape + (6,))
+    q = [dq_dpcam[..., k] for k in range(3)]
+    for j in range(3):  # d_point = dq_dpcam R^T, component by component
+        d_point[..., j] = q[0] * rot[..., None, j, 0] + q[1] * rot[..., None, j, 1] \
+            + q[2] * rot[..., None, j, 2]
+    d_exterior[..., :3] = -d_point
+    # x = (R exp[theta])^T d = x + [x]x theta to first order: d_theta = dq_dpcam [x]x, row by
+    # row the cross product dq_row x p_cam.
+    x, y, z = (p_cam[..., None, k] for k in range(3))
+    d_exterior[..., 3] = q[1] * z - q[2] * y
+    d_exterior[..., 4] = q[2] * x - q[0] * z
+    d_exterior[..., 5] = q[0] * y - q[1] * x
     uv = image_mm_to_pixel(xy, width, height, pitch)
-    return (uv, valid, _px(dq_dparams, pitch, -2), _px(d_exterior, pitch, -2),
-            _px(d_point, pitch, -2))
+    dq_dparams *= scale[:, None]
+    return uv, valid, dq_dparams, d_exterior, d_point
 
 
 def similarity_transform(source, target, scale="lsq"):

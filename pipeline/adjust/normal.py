@@ -14,16 +14,11 @@ S is dense: every image pair that shares a point fills a block (in a block where
 much of the object, nearly all do), and it is factorised by LAPACK's Cholesky.
 """
 
-import os
 from dataclasses import dataclass
 
 import numpy as np
 
-# Imported with the module, before adjust() limits BLAS threads: scipy brings its own BLAS,
-# which a limit set before it is loaded does not reach.
-from scipy.linalg import cho_factor, cho_solve, lapack
-from threadpoolctl import threadpool_limits
-
+from pipeline.adjust.factor import Factor
 from pipeline.adjust.pairs import index_sum, pair_sums
 from pipeline.adjust.small import bmm, inverse_sym3, tmm, tmv
 from pipeline.errors import ConvergenceError
@@ -48,22 +43,35 @@ class Linearisation:
         return float((self.lw**2).sum() + (self.prior_lw**2).sum())
 
 
+LINEARISE_CHUNK = 16384  # observations per vectorised pass: temporaries stay in cache
+
+
 def linearise(layout, state):
-    a, p = layout.obs_image, layout.obs_point
-    uv, valid, d_params, d_ext, d_point = geometry.linearise(
-        layout.model, layout.sensor, state.points[p], state.rotation[a], state.centre[a],
-        state.params[a])
-    w = 1.0 / layout.sigma_px
-    residual = layout.uv_px - uv
+    """The Linearisation at `state`, in chunks of LINEARISE_CHUNK observations: the two
+    dozen (chunk, 2, 3) temporaries of the Jacobian stay in the CPU cache (all at once, a
+    block of 600,000 observations took 3 x longer per observation than one of 90,000)."""
+    n = len(layout.obs_image)
     est = layout.est_index
-    jr = np.empty(d_ext.shape[:2] + (6 + len(est),))
-    np.multiply(d_ext, w[:, :, None], out=jr[:, :, :6])
-    np.multiply(d_params[:, :, est], w[:, :, None], out=jr[:, :, 6:])
-    d_point *= (w * layout.point_free[p][:, None])[:, :, None]
+    uv = np.empty((n, 2))
+    valid = np.empty(n, bool)
+    jr = np.empty((n, 2, 6 + len(est)))
+    jp = np.empty((n, 2, 3))
+    w = 1.0 / layout.sigma_px
+    for s in range(0, n, LINEARISE_CHUNK):
+        e = min(s + LINEARISE_CHUNK, n)
+        a, p = layout.obs_image[s:e], layout.obs_point[s:e]
+        uv[s:e], valid[s:e], d_params, d_ext, d_point = geometry.linearise(
+            layout.model, layout.sensor, state.points[p], state.rotation[a], state.centre[a],
+            state.params[a])
+        ws = w[s:e, :, None]
+        np.multiply(d_ext, ws, out=jr[s:e, :, :6])
+        np.multiply(d_params[:, :, est], ws, out=jr[s:e, :, 6:])
+        np.multiply(d_point, ws * layout.point_free[p][:, None, None], out=jp[s:e])
+    residual = layout.uv_px - uv
     prior_w = np.where(layout.weighted[:, None], 1.0 / layout.point_sigma_m, 0.0)
     prior_w = np.nan_to_num(prior_w)
     prior_lw = np.nan_to_num((layout.point_reference - state.points) * prior_w)
-    return Linearisation(residual, valid, jr, d_point, residual * w, prior_w, prior_lw)
+    return Linearisation(residual, valid, jr, jp, residual * w, prior_w, prior_lw)
 
 
 def matvec(a, b):
@@ -210,70 +218,15 @@ class Reduced:
             wx += matvec(normals.ws, np.broadcast_to(x_r[sc], (layout.n_points,) + x_r[sc].shape))
         return matvec(self.ninv, b_p - wx)
 
-    def factor(self, null_space=None):
+    def factor(self, null_space=None, reuse=None, overwrite=False):
         """Factorise S, equilibrated; with `null_space` (n_r, d) the datum defect is filled
-        by adding its orthonormalised span, which gives a generalised inverse of S."""
-        return Factor(self.s, null_space)
+        by adding its orthonormalised span, which gives a generalised inverse of S. With
+        `reuse` (an earlier Factor of a similar S), a large S is solved by conjugate
+        gradients preconditioned by that factor instead (factor.py). `overwrite`: S may be
+        scaled in place (it is 0.3 GB at 1,000 images; s is then no longer S)."""
+        return Factor(self.s, null_space, reuse, overwrite)
 
     def solve(self, factor):
         """Step (dx_r, dx_p) for the normal equations' own right-hand side."""
         x_r = factor.solve(self.reduce_rhs(self.normals.br, self.normals.bp))
         return x_r, self.back_substitute(x_r, self.normals.bp)
-
-
-def equilibrated(s, null_space=None):
-    """(D S D (+ span of D^-1 null_space), d) with D = diag(S)^-1/2: unit diagonal, so one
-    pivot threshold fits unknowns of any unit."""
-    diag = np.diag(s).copy()
-    diag[diag <= 0] = 1.0
-    d = 1.0 / np.sqrt(diag)
-    scaled = s * d[:, None]  # in place from here: S of 1,000 images is 0.3 GB
-    scaled *= d[None, :]
-    if null_space is not None:
-        q, _ = np.linalg.qr(null_space / d[:, None])
-        scaled += q @ q.T
-    return scaled, d
-
-
-LARGE_SYSTEM = 2000  # from this size of S, its factorisation and inverse use 2 BLAS threads
-
-
-def blas_threads(n):
-    """BLAS threads for dense n x n work: 1 for the small systems of most blocks (threads on
-    busy cores spin longer than the work takes), up to 2 past LARGE_SYSTEM, where the
-    n^3 / 3 flops of the Cholesky factor dominate an iteration (1,000 images: n = 6,010)."""
-    return min(2, os.cpu_count() or 1) if n >= LARGE_SYSTEM else 1
-
-
-class Factor:
-    """Cholesky factor (LAPACK) of the equilibrated S (see `equilibrated`)."""
-
-    def __init__(self, s, null_space=None):
-        scaled, self.d = equilibrated(s, null_space)
-        # LinAlgError unless positive definite
-        with threadpool_limits(limits=blas_threads(len(s)), user_api="blas"):
-            self.lower = cho_factor(scaled, lower=True, overwrite_a=True, check_finite=False)
-        pivots = np.diag(self.lower[0]) ** 2
-        if not np.isfinite(pivots).all():
-            raise np.linalg.LinAlgError("factor is not finite")
-        self.pivots = pivots
-
-    def solve(self, rhs):
-        d = self.d.reshape((-1,) + (1,) * (np.ndim(rhs) - 1))
-        return d * cho_solve(self.lower, d * rhs, check_finite=False)
-
-    def inverse(self):
-        """S^-1 from the factor (LAPACK potri: n^3 / 3 after the factorisation)."""
-        with threadpool_limits(limits=blas_threads(len(self.d)), user_api="blas"):
-            inv, info = lapack.dpotri(self.lower[0], lower=1)
-        if info != 0:
-            raise np.linalg.LinAlgError("inverse of the factor failed")
-        inv = np.tril(inv)
-        inv += np.tril(inv, -1).T
-        inv *= self.d[:, None]
-        inv *= self.d[None, :]
-        return inv
-
-    def smallest_pivot(self):
-        """min L_ii^2: an upper bound of the smallest eigenvalue, ~0 when S is singular."""
-        return float(self.pivots.min())

@@ -8,28 +8,45 @@ element operations each: 2-4 x faster for the (N, 2, .) Jacobians of a block.
 import numpy as np
 
 
-def bmm(a, b):
-    """a (..., i, k) @ b (..., k, j) for a small k (2 or 3)."""
-    out = a[..., :, 0, None] * b[..., None, 0, :]
-    for k in range(1, a.shape[-1]):
-        out += a[..., :, k, None] * b[..., None, k, :]
+CHUNK = 8192  # items per pass: the output and one product temporary stay in the cache
+
+
+def _contract(terms, shape):
+    """sum_k left_k * right_k over the pairs of (broadcasting) arrays `terms(s, e)` yields
+    for items s:e, into a new (n, ...) array of `shape`, CHUNK items at a time."""
+    out = np.empty(shape)
+    for s in range(0, shape[0], CHUNK):
+        e = min(s + CHUNK, shape[0])
+        part = out[s:e]
+        pairs = terms(s, e)
+        left, right = next(pairs)
+        np.multiply(left, right, out=part)
+        tmp = np.empty_like(part)
+        for left, right in pairs:
+            np.multiply(left, right, out=tmp)
+            part += tmp
     return out
+
+
+def bmm(a, b):
+    """a (n, i, k) @ b (n, k, j) for a small k (2 or 3)."""
+    shape = (len(a), a.shape[1], b.shape[2])
+    return _contract(lambda s, e: ((a[s:e, :, k, None], b[s:e, None, k, :])
+                                   for k in range(a.shape[2])), shape)
 
 
 def tmm(a, b):
-    """a^T b per item: a (..., k, i), b (..., k, j) -> (..., i, j), for a small k."""
-    out = a[..., 0, :, None] * b[..., 0, None, :]
-    for k in range(1, a.shape[-2]):
-        out += a[..., k, :, None] * b[..., k, None, :]
-    return out
+    """a^T b per item: a (n, k, i), b (n, k, j) -> (n, i, j), for a small k."""
+    shape = (len(a), a.shape[2], b.shape[2])
+    return _contract(lambda s, e: ((a[s:e, k, :, None], b[s:e, k, None, :])
+                                   for k in range(a.shape[1])), shape)
 
 
 def tmv(a, v):
-    """a^T v per item: a (..., k, i), v (..., k) -> (..., i), for a small k."""
-    out = a[..., 0, :] * v[..., 0, None]
-    for k in range(1, a.shape[-2]):
-        out += a[..., k, :] * v[..., k, None]
-    return out
+    """a^T v per item: a (n, k, i), v (n, k) -> (n, i), for a small k."""
+    shape = (len(a), a.shape[2])
+    return _contract(lambda s, e: ((a[s:e, k, :], v[s:e, k, None])
+                                   for k in range(a.shape[1])), shape)
 
 
 def inverse_sym3(m):

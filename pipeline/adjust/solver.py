@@ -54,14 +54,19 @@ def _predicted_decrease(normals, damping, x_r, x_p):
     return float(gain + damping * (d_r @ x_r**2 + (d_p * x_p**2).sum()))
 
 
-def _trial(layout, state, normals, damping, free, cost):
-    """(size, gain ratio, trial state, its linearisation) for one damping; None if singular."""
+def _trial(layout, state, normals, damping, free, cost, factors):
+    """(size, gain ratio, trial state, its linearisation) for one damping; None if singular.
+    factors: [the last Cholesky factor of S or None], reused for a large S (factor.py) and
+    replaced by each new one."""
     try:
         reduced = normals.reduce(damping)
-        factor = reduced.factor(null_space(layout, state)[0] if free else None)
+        factor = reduced.factor(null_space(layout, state)[0] if free else None,
+                                reuse=factors[0], overwrite=True)
+        x_r, x_p = reduced.solve(factor)
     except np.linalg.LinAlgError:
         return None
-    x_r, x_p = reduced.solve(factor)
+    if factor.lower is not None:
+        factors[0] = factor
     if not (np.isfinite(x_r).all() and np.isfinite(x_p).all()):
         return None
     x_p = np.where(layout.point_free[:, None], x_p, 0.0)
@@ -92,14 +97,14 @@ def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4, dampin
         raise ConvergenceError(
             f"image {layout.images[layout.obs_image[bad]]}: point "
             f"{layout.point_ids[layout.obs_point[bad]]} cannot be imaged from the start values")
-    cost, size = lin.cost, np.inf
+    cost, size, factors = lin.cost, np.inf, [None]
     for iteration in range(1, max_iterations + 1):
         normals = Normals(layout, lin)
         if iteration == 1:
             normals.check_points_determined()
         raise_by = 2.0
         while True:
-            outcome = _trial(layout, state, normals, damping, free, cost)
+            outcome = _trial(layout, state, normals, damping, free, cost, factors)
             if outcome is not None:
                 size, ratio, trial, trial_lin = outcome
                 if trial_lin.cost <= cost:

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.adjust.datum import constraint_rhs, null_space, s_transform
-from pipeline.adjust.normal import equilibrated, scatter_points
+from pipeline.adjust.factor import equilibrated
+from pipeline.adjust.normal import scatter_points
 from pipeline.adjust.pairs import pair_products
 from pipeline.errors import ConvergenceError
 from pipeline.orient.geometry import similarity_transform

@@ -18,7 +18,6 @@ from dataclasses import dataclass
 from itertools import combinations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 PAIRED = 10
 VOTERS = 24
@@ -56,6 +55,8 @@ def target_normals(points_m, obs_point, obs_centre_m, tol_m, paired=PAIRED, vote
     towards = facing_cameras(points, obs_point, obs_centre_m)
     if k < MIN_INLIERS:
         return TargetNormals(towards, np.zeros(n, bool))
+
+    from scipy.spatial import cKDTree  # here: its import costs 0.1 s of every `adjust`
 
     near = cKDTree(points).query(points, k + 1)[1][:, 1:]
     pairs = np.array(list(combinations(range(k_pair), 2)))       # (M, 2)

@@ -7,7 +7,6 @@ element operations each: 2-4 x faster for the (N, 2, .) Jacobians of a block.
 
 import numpy as np
 
-
 CHUNK = 8192  # items per pass: the output and one product temporary stay in the cache
 
 

@@ -26,6 +26,8 @@ START_THRESHOLD = 0.05  # RANSAC gate of the start resections, of the sensor dia
 # The start resections are refined on at most this many inliers: the bundle re-estimates
 # every exterior anyway, and a pose from 300 points is far inside its convergence range.
 START_REFINE_POINTS = 300
+# ... and only to a relative decrease of the cost of 1e-6: the bundle refines them anyway.
+START_REFINE_TOL = 1e-6
 
 
 def _names(items, limit=5):
@@ -113,7 +115,8 @@ def _start_exteriors(uv, img_code, ref_code, usable, reference, names, camera, i
             continue
         mine = rows[bounds[a]:bounds[a + 1]]
         est = robust_resection(uv[mine], reference.xyz_m[ref_code[mine]], camera, rng=rng,
-                               threshold_px=gate, max_refine=START_REFINE_POINTS)
+                               threshold_px=gate, max_refine=START_REFINE_POINTS,
+                               refine_tol=START_REFINE_TOL)
         if not est.ok:
             if mode == "resection":
                 raise InputError(f"image {name}: no start orientation: {est.message}")

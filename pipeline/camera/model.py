@@ -32,19 +32,24 @@ def incidence_angle(points_cam):
     return np.arctan2(np.hypot(p[..., 0], p[..., 1]), -p[..., 2])
 
 
-def _reduced(projection, points_cam, c_mm):
-    """Ideal reduced coordinates b, with t = cos(alpha), unit ray u and |P|."""
+def _reduced(projection, points_cam, params):
+    """Ideal reduced coordinates as components xb, yb (...) of the broadcast shape, with the
+    validity mask, the unit ray (ux, uy, uz), 1 / |P|, t = cos(alpha) (1 where invalid) and
+    h(t), and the broadcast params (..., 10). Components, not (..., 3) broadcasting: ~3 x
+    faster on the arrays of a block."""
     p = np.asarray(points_cam, dtype=float)
-    norm = np.linalg.norm(p, axis=-1)
-    safe = np.where(norm > 0, norm, 1.0)
-    u = p / safe[..., None]
-    t = -u[..., 2]
+    shape = np.broadcast_shapes(p.shape[:-1], params.shape[:-1])
+    p = np.broadcast_to(p, shape + (3,))
+    params = np.broadcast_to(params, shape + (params.shape[-1],))
+    norm = np.sqrt(p[..., 0] ** 2 + p[..., 1] ** 2 + p[..., 2] ** 2)
+    inv = 1.0 / np.where(norm > 0, norm, 1.0)
+    ux, uy, uz = p[..., 0] * inv, p[..., 1] * inv, p[..., 2] * inv
+    t = -uz
     valid = (norm > 0) & projection.valid_incidence(np.arccos(np.clip(t, -1.0, 1.0)))
-    # Keep h finite where the point is invalid; those entries are masked, never used.
-    t_safe = np.where(valid, t, 1.0)
-    h = projection.h(t_safe)
-    b = (c_mm * h)[..., None] * u[..., :2]
-    return b, valid, t_safe, h, u, safe
+    t = np.where(valid, t, 1.0)  # finite placeholders where invalid (masked)
+    h = projection.h(t)
+    ch = params[..., 0] * h
+    return ch * ux, ch * uy, valid, (ux, uy, uz), inv, t, h, params
 
 
 def project(model, points_cam, params):
@@ -54,10 +59,10 @@ def project(model, points_cam, params):
     the projection centre) get finite placeholder coordinates; always use the mask.
     """
     projection = get_projection(model)
-    params = np.asarray(params, dtype=float)
-    b, valid, *_ = _reduced(projection, points_cam, params[..., 0])
-    xy = params[..., 1:3] + b + additional.correction(b, params)
-    return xy, valid
+    xb, yb, valid, *_, params = _reduced(projection, points_cam,
+                                         np.asarray(params, dtype=float))
+    dx, dy, _ = additional.correction_terms(xb, yb, params, derivatives=False)
+    return np.stack([params[..., 1] + xb + dx, params[..., 2] + yb + dy], axis=-1), valid
 
 
 def project_with_jacobians(model, points_cam, params):
@@ -66,21 +71,12 @@ def project_with_jacobians(model, points_cam, params):
     Computed on component arrays (x, y, z each (...)): for the 90,000 observations of a
     block, (..., 2, 3) broadcasting and batched 2 x 2 products cost several times more."""
     projection = get_projection(model)
-    params = np.asarray(params, dtype=float)
-    p = np.asarray(points_cam, dtype=float)
-    shape = np.broadcast_shapes(p.shape[:-1], params.shape[:-1])
-    p = np.broadcast_to(p, shape + (3,))
-    params = np.broadcast_to(params, shape + (params.shape[-1],))
+    xb, yb, valid, (ux, uy, uz), inv, t, h, params = _reduced(
+        projection, points_cam, np.asarray(params, dtype=float))
+    shape = xb.shape
     c = params[..., 0]
-    norm = np.sqrt(p[..., 0] ** 2 + p[..., 1] ** 2 + p[..., 2] ** 2)
-    inv = 1.0 / np.where(norm > 0, norm, 1.0)
-    ux, uy, uz = p[..., 0] * inv, p[..., 1] * inv, p[..., 2] * inv
-    t = -uz
-    valid = (norm > 0) & projection.valid_incidence(np.arccos(np.clip(t, -1.0, 1.0)))
-    t = np.where(valid, t, 1.0)  # finite placeholders where invalid (masked)
-    h, dh = projection.h(t), projection.dh_dt(t)
     ch = c * h
-    xb, yb = ch * ux, ch * uy
+    dh = projection.dh_dt(t)
     dx, dy, (mxx, mxy, myx, myy) = additional.correction_terms(xb, yb, params)
     mxx, myy = mxx + 1.0, myy + 1.0  # dq/db = I + d correction / db
     xy = np.stack([params[..., 1] + xb + dx, params[..., 2] + yb + dy], axis=-1)

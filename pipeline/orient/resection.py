@@ -118,14 +118,15 @@ def _samples(rng, candidates, count):
 
 
 def robust_resection(uv_px, points_obj_m, camera, rng=None, threshold_px=10.0, max_trials=500,
-                     confidence=0.999, max_refine=None):
+                     confidence=0.999, max_refine=None, refine_tol=1e-12):
     """Exterior orientation of one image with `camera` (a pipeline.camera.Camera) fixed.
 
     uv_px (N, 2) measured points, points_obj_m (N, 3) their object coordinates. RANSAC over
     P3P minimal sets scored by MSAC with `threshold_px`, then least squares on the inliers.
     Returns a ResectionEstimate; ok is False (with the reason in message) if no pose explains
     at least 4 points. With `max_refine`, the least squares uses at most that many inliers,
-    drawn at random (start values: the precision of all points is not needed).
+    drawn at random (start values: the precision of all points is not needed), and stops
+    at a relative decrease of the cost of `refine_tol`.
     """
     rng = np.random.default_rng() if rng is None else rng
     uv = np.asarray(uv_px, dtype=float).reshape(-1, 2)
@@ -171,7 +172,7 @@ def robust_resection(uv_px, points_obj_m, camera, rng=None, threshold_px=10.0, m
         fit = np.flatnonzero(inliers)
         if max_refine is not None and len(fit) > max_refine:
             fit = np.sort(rng.choice(fit, max_refine, replace=False))
-        refined = refine_exterior(uv[fit], points[fit], camera, estimate)
+        refined = refine_exterior(uv[fit], points[fit], camera, estimate, tol=refine_tol)
         if not refined.ok:
             return _failed(n, refined.message)
         estimate = refined.exterior

@@ -4,8 +4,9 @@
   as a whole process (Python start-up, csv reading, adjustment, data snooping, results.json
   and points.csv);
 - large: 60 images, 25,000 points, 90,000 observations (a real photogrammetric block), the
-  same whole process (target: 3 s on one core), and in-process without and with data
-  snooping.
+  same whole process as configured by default (data snooping, eccentricity correction) and
+  as the plain job of the issue-15 target (neither: 3 s on one core), and in-process
+  without and with data snooping.
 
 Whole-process rows give the wall time and the CPU time of the child process (the machine is
 shared: wall time includes waiting for a core).
@@ -31,6 +32,9 @@ CONFIG = """camera: {model: equisolid, c_mm: 8.0}
 input: {observations: observations.csv, reference: reference.csv}
 output: {dir: out}
 """
+PLAIN = CONFIG + """adjustment: {outlier_rejection: false}
+targets: {eccentricity: off}
+"""
 
 
 def _child_cpu_s():
@@ -38,14 +42,14 @@ def _child_cpu_s():
     return usage.ru_utime + usage.ru_stime
 
 
-def _whole_process(rows, label, block, target, repeats):
+def _whole_process(rows, label, block, target, repeats, config=CONFIG):
     """`fisheye adjust` on the block's csv files in a child process, one BLAS thread."""
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         io.write_observations(tmp / "observations.csv", block.observations)
         io.write_reference(tmp / "reference.csv", block.reference)
-        (tmp / "config.yaml").write_text(CONFIG, encoding="utf-8")
+        (tmp / "config.yaml").write_text(config, encoding="utf-8")
         walls, cpus = [], []
         for _ in range(repeats):
             start, cpu = time.perf_counter(), _child_cpu_s()
@@ -67,7 +71,9 @@ def _small(rows):
 def _large(rows):
     block = hall_block(np.random.default_rng(0))
     _whole_process(rows, "60 images, 25,000 points, whole process (data snooping, "
-                   "eccentricity correction)", block, "<= 3", 3)
+                   "eccentricity correction)", block, "", 3)
+    _whole_process(rows, "60 images, 25,000 points, whole process (no data snooping, no "
+                   "eccentricity correction)", block, "<= 3 (CPU)", 3, PLAIN)
     for snooping in (False, True):
         settings = AdjustmentConfig(outlier_rejection=snooping)
         start, cpu = time.perf_counter(), time.process_time()

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.adjust.factor import Factor
-from pipeline.adjust.pairs import index_sum, pair_sums
-from pipeline.adjust.small import bmm, inverse_sym3, tmm, tmv
+from pipeline.adjust.pairs import index_sum, pair_sums, segment_sum
+from pipeline.adjust.small import bmm, inverse_sym3, tmm
 from pipeline.errors import ConvergenceError
 from pipeline.orient import geometry
 
@@ -85,7 +85,7 @@ def scatter_points(values, layout):
 
 def scatter_reduced(values, layout):
     """Sum per-observation (N, 6 + k, ...) values into the reduced system (n_r, ...)."""
-    per_image = np.add.reduceat(values, layout.starts[:-1], axis=0)
+    per_image = segment_sum(values, layout.starts)
     out = np.zeros((layout.n_reduced,) + values.shape[2:])
     np.add.at(out, layout.cols, per_image)
     return out
@@ -132,16 +132,29 @@ class Normals:
         blocks = per_image_products(lin.jr, lin.jr, layout)
         for a in range(layout.n_images):
             self.nrr[np.ix_(cols[a], cols[a])] += blocks[a]
-        self.br = scatter_reduced(tmv(lin.jr, lin.lw), layout)
-        npp = scatter_points(tmm(lin.jp, lin.jp), layout)
+        per_image = np.empty((layout.n_images, lin.jr.shape[2]))
+        for a in range(layout.n_images):  # J_a^T l_a: one product per image
+            s, e = layout.starts[a], layout.starts[a + 1]
+            per_image[a] = lin.jr[s:e].reshape(-1, lin.jr.shape[2]).T @ lin.lw[s:e].ravel()
+        self.br = np.zeros(n_r)
+        np.add.at(self.br, cols, per_image)
+        own, shared = local_columns(layout)
+        # Per point, sum_i jp_i^T [jp_i | l_i | jr_i(shared)], row by row of the Jacobians
+        # (point_sums: products with jp_i[r, k] as the weights; no (N, 3, g) array).
+        sums = np.zeros((layout.n_points, 3, 4 + layout.shared_local.sum()))
+        point_sums = layout.point_sums
+        for r in range(2):
+            values = np.concatenate([lin.jp[:, r], lin.lw[:, r, None], lin.jr[:, r, shared]],
+                                    axis=1)
+            for k in range(3):
+                sums[:, k] += point_sums(lin.jp[:, r, k], values)
+        npp = np.ascontiguousarray(sums[:, :, :3])
         npp[:, [0, 1, 2], [0, 1, 2]] += lin.prior_w**2
         npp[~layout.point_free] = np.eye(3)  # fixed points: placeholders, never used
         self.npp = npp
-        self.bp = scatter_points(tmv(lin.jp, lin.lw), layout)
-        self.bp += lin.prior_w * lin.prior_lw
-        own, shared = local_columns(layout)
+        self.bp = sums[:, :, 3] + lin.prior_w * lin.prior_lw
         self.wo = tmm(lin.jp, lin.jr[:, :, own])
-        self.ws = scatter_points(tmm(lin.jp, lin.jr[:, :, shared]), layout)
+        self.ws = np.ascontiguousarray(sums[:, :, 4:])
 
     def check_points_determined(self):
         """ConvergenceError for points whose rays are (nearly) parallel: a singular block."""
@@ -199,7 +212,7 @@ class Reduced:
         layout = self.normals.layout
         out = b_r.copy()
         vb = matvec(np.swapaxes(self.vo, 1, 2), b_p[layout.obs_point])  # (N, ko, ...)
-        own = np.add.reduceat(vb, layout.starts[:-1], axis=0)  # per image
+        own = segment_sum(vb, layout.starts)  # per image
         out[layout.own_cols] -= own  # distinct columns per image
         sc = layout.shared_cols
         if len(sc):

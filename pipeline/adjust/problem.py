@@ -8,10 +8,11 @@ per-image and Maas-style (per_image_io) interior orientation differ only in `cam
 """
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
-from pipeline.adjust.pairs import PairPlan, build_plan
+from pipeline.adjust.pairs import PairPlan, PointSums, build_plan
 from pipeline.camera import PARAM_INDEX, PARAM_NAMES
 from pipeline.orient.geometry import rotation_from_vector
 
@@ -42,6 +43,11 @@ class Layout:
     cam_labels: tuple          # (name, image or None) of each camera unknown
     starts: np.ndarray         # (n_images + 1,) first observation of each image
     plan: PairPlan             # image pairs sharing free points (pairs.py)
+
+    @cached_property
+    def point_sums(self):
+        """Weighted sums per point over its observations (pairs.PointSums), built once."""
+        return PointSums(self.obs_point, self.n_points)
 
     @property
     def n_images(self):

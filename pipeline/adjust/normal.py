@@ -83,14 +83,6 @@ def scatter_points(values, layout):
     return index_sum(layout.obs_point, values, layout.n_points)
 
 
-def scatter_reduced(values, layout):
-    """Sum per-observation (N, 6 + k, ...) values into the reduced system (n_r, ...)."""
-    per_image = segment_sum(values, layout.starts)
-    out = np.zeros((layout.n_reduced,) + values.shape[2:])
-    np.add.at(out, layout.cols, per_image)
-    return out
-
-
 def per_image_products(left, right, layout):
     """(n_images, q, r): sum over each image's observations of left_i^T right_i, for left
     (N, m, q) and right (N, m, r), one matrix product per image (no (N, q, r) temporary)."""
@@ -110,11 +102,6 @@ def local_columns(layout):
         contiguous = len(idx) and idx[-1] - idx[0] + 1 == len(idx)
         out.append(slice(idx[0], idx[-1] + 1) if contiguous else idx)
     return tuple(out)
-
-
-def gather_reduced(x, layout):
-    """(N, 6 + k, ...) entries of a reduced vector for each observation's image."""
-    return x[layout.cols[layout.obs_image]]
 
 
 class Normals:
@@ -190,7 +177,11 @@ class Normals:
             s[cols[off], rows[off]] -= blocks[off]  # the (b, a) blocks, transposed
         sc = layout.shared_cols
         if len(sc):
-            own_shared = per_image_products(vo, self.ws[layout.obs_point], layout)
+            own_shared = np.empty((layout.n_images, vo.shape[2], len(sc)))
+            for a in range(layout.n_images):  # gathered per image: no (N, 3, g) copy of ws
+                i, e = layout.starts[a], layout.starts[a + 1]
+                own_shared[a] = vo[i:e].reshape(-1, vo.shape[2]).T \
+                    @ self.ws[layout.obs_point[i:e]].reshape(-1, len(sc))
             s[own[:, :, None], sc] -= own_shared
             s[sc[:, None], own[:, None, :]] -= np.swapaxes(own_shared, 1, 2)
             s[np.ix_(sc, sc)] -= vs.reshape(-1, len(sc)).T @ self.ws.reshape(-1, len(sc))

@@ -97,11 +97,11 @@ def _table(path, required, numeric=()):
                          f"the header must start with {','.join(required)}")
     width = len(header)
     rows = records[1:]
-    if any(len(r) != width for r in rows):
+    if set(map(len, rows)) - {width}:
         rows = [(r + [""] * (width - len(r)))[:width] for r in rows]
     columns = list(zip(*rows)) if rows else [()] * width
     # Names are stripped here; numbers keep their spaces (float() ignores them).
-    return {name: [v.strip() for v in col] if name not in numeric else list(col)
+    return {name: list(map(str.strip, col)) if name not in numeric else list(col)
             for name, col in zip(header, columns)}, len(rows)
 
 
@@ -242,9 +242,8 @@ def read_observations(path):
     if "" in images or "" in ids:
         i = min(c.index("") for c in (images, ids) if "" in c)
         raise InputError(f"{path}:{_line(path, i)}: empty image or id")
-    keys = list(zip(images, ids))
-    if len(set(keys)) != n:
-        i = _first_duplicate(keys)
+    if len(set(zip(images, ids))) != n:
+        i = _first_duplicate(list(zip(images, ids)))
         raise InputError(f"{path}:{_line(path, i)}: duplicate observation of {ids[i]!r} in "
                          f"{images[i]!r}")
     uv = np.stack([_numbers(path, table, k) for k in ("u", "v")], 1).reshape(-1, 2)

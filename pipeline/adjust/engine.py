@@ -104,7 +104,7 @@ def adjust(observations, reference, camera, settings, initial=None):
     """
     # BLAS single-threaded: the dense systems here are small, and a multi-threaded OpenBLAS
     # on busy cores spins (one 370 x 370 Cholesky measured 1 s instead of 1 ms); only the
-    # factorisation of a large reduced system takes 2 threads (normal.blas_threads).
+    # factorisation of a large reduced system takes 2 threads (factor.blas_threads).
     with threadpool_limits(limits=1, user_api="blas"):
         return _adjust(observations, reference, camera, settings, initial)
 

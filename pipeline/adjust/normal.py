@@ -11,7 +11,7 @@ N_rp N_pp^-1 N_pr is summed per pair of images over their common points (pairs.p
 batched product and a segment sum over all ray pairs), so the cost is linear in the number
 of ray pairs, whatever the number of images; the shared camera columns are summed per point.
 S is dense: every image pair that shares a point fills a block (in a block where images see
-much of the object, nearly all do), and it is factorised by LAPACK's Cholesky.
+much of the object, nearly all do); it is solved in factor.py.
 """
 
 from dataclasses import dataclass

@@ -109,6 +109,35 @@ def _batches(plan):
 LOOP_SEGMENT = 32  # mean ray pairs per image pair from which one BLAS product per pair wins
 
 
+def _own_ranges(plan):
+    """(lo, contiguous) per image pair: a pair (a, a) holds only the rays (i, i) of image a
+    (an image sees a point once); where those are the contiguous observations lo .. lo + len
+    (every point of the image free), they need no gather."""
+    seg = plan.segments
+    lo = np.minimum.reduceat(plan.ray_i, seg[:-1])
+    hi = np.maximum.reduceat(plan.ray_i, seg[:-1])
+    own = (plan.pair_a == plan.pair_b) & (hi - lo + 1 == np.diff(seg))
+    return lo, own
+
+
+def _pair_sums_loop(plan, left, right, out):
+    """pair_sums with one BLAS product per image pair; the own-image pairs straight from
+    the observations, the others from their gathered ray pairs."""
+    seg, (q, r) = plan.segments, (left.shape[2], right.shape[2])
+    lo, own = _own_ranges(plan)
+    lengths = np.diff(seg)
+    rays = np.flatnonzero(np.repeat(~own, lengths))
+    li = left[plan.ray_i[rays]].reshape(-1, q)
+    rj = right[plan.ray_j[rays]].reshape(-1, r)
+    at = 3 * np.concatenate([[0], np.cumsum(np.where(own, 0, lengths))])
+    for n in range(plan.n_pairs):  # rows 3 t .. 3 t' of the gathered ray pairs
+        if own[n]:
+            i, e = lo[n], lo[n] + lengths[n]
+            out[n] = left[i:e].reshape(-1, q).T @ right[i:e].reshape(-1, r)
+        else:
+            out[n] = li[at[n]:at[n + 1]].T @ rj[at[n]:at[n + 1]]
+
+
 def pair_sums(plan, left, right):
     """(n_pairs, q, r): for each image pair the sum over its ray pairs of left_i^T right_j,
     left (N, 3, q) and right (N, 3, r) per observation.
@@ -119,11 +148,7 @@ def pair_sums(plan, left, right):
     slower still)."""
     out = np.empty((plan.n_pairs, left.shape[2], right.shape[2]))
     if plan.n_pairs and plan.segments[-1] >= LOOP_SEGMENT * plan.n_pairs:
-        seg = plan.segments
-        li = left[plan.ray_i].reshape(-1, left.shape[2])
-        rj = right[plan.ray_j].reshape(-1, right.shape[2])
-        for n in range(plan.n_pairs):  # rows 3 t .. 3 t' of the gathered ray pairs
-            out[n] = li[3 * seg[n]:3 * seg[n + 1]].T @ rj[3 * seg[n]:3 * seg[n + 1]]
+        _pair_sums_loop(plan, left, right, out)
         return out
     for p0, p1 in _batches(plan):
         t0, t1 = plan.segments[p0], plan.segments[p1]

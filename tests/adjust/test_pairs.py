@@ -14,10 +14,12 @@ def random_block(rng, n_images=7, n_points=60):
     return img, pt, free
 
 
+@pytest.mark.parametrize("all_free", [True, False])
 @pytest.mark.parametrize("loop", [True, False])
-def test_pair_sums_and_products_match_brute_force(monkeypatch, loop):
+def test_pair_sums_and_products_match_brute_force(monkeypatch, loop, all_free):
     rng = np.random.default_rng(1)
     img, pt, free = random_block(rng)
+    free |= all_free  # all free: the own-image pairs are contiguous observations
     monkeypatch.setattr(pairs, "LOOP_SEGMENT", 1 if loop else 10**9)
     monkeypatch.setattr(pairs, "CHUNK", 50)  # several batches, cut at image pairs
     plan = pairs.build_plan(img, pt, free, 7)

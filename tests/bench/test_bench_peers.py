@@ -1,6 +1,8 @@
 """The calibrator adapters on a small room block (four stations)."""
 
+import cv2
 import pytest
+from threadpoolctl import threadpool_limits
 
 from bench.peers import compare, opencv_fisheye, opencv_omnidir, ours, scipy_baseline
 from bench.peers.accuracy import grid_error, held_out_error
@@ -73,8 +75,18 @@ def test_tables_render_every_method(small):
 
 @pytest.mark.slow
 def test_accuracy_goals_hold_on_the_190_degree_lens():
-    """The accuracy claims of docs/benchmarks.md (timings are not asserted: shared machine)."""
-    records = compare.run(scenarios=("equisolid 190",))
+    """The accuracy claims of docs/benchmarks.md (timings are not asserted: shared machine).
+
+    Under the bench's conditions (bench/peers/single_thread.py: one OpenCV and one BLAS
+    thread): with OpenCV's default threads, cv2.fisheye.calibrate at its default termination
+    diverged on one seed (reprojection RMS 155 px at 89.5 deg), 2/3 instead of 3/3."""
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        with threadpool_limits(limits=1):
+            records = compare.run(scenarios=("equisolid 190",))
+    finally:
+        cv2.setNumThreads(threads)
     rows = {row[0]: row for row in compare.accuracy_rows(records, "equisolid 190")}
     assert all(row[1] == "3/3" for row in rows.values())
     goal = compare.goal_rows(records)[0]

@@ -47,3 +47,19 @@ def test_pair_sums_and_products_match_brute_force(monkeypatch, loop, all_free):
                 a, b = img[i], img[j]
                 want[i] += sym[4 * a:4 * a + 4, 4 * b:4 * b + 4] @ x[j].T
     np.testing.assert_allclose(pairs.pair_products(plan, blocks, x), want, atol=1e-12)
+
+
+def test_segment_sum_and_point_sums_match_add_at():
+    rng = np.random.default_rng(2)
+    values = rng.normal(size=(40, 3, 2))
+    bounds = np.array([0, 5, 5, 17, 40])  # one empty segment
+    want = np.stack([values[a:b].sum(0) for a, b in zip(bounds[:-1], bounds[1:])])
+    np.testing.assert_allclose(pairs.segment_sum(values, bounds), want, atol=1e-12)
+    np.testing.assert_allclose(pairs.segment_sum(values[5:17], bounds[1:3]), want[1:2],
+                               atol=1e-12)  # bounds need not start at 0
+    index = rng.integers(0, 9, 40)
+    index[index == 4] = 5  # a point without observations sums to 0
+    weights, x = rng.normal(size=40), rng.normal(size=(40, 6))
+    want = np.zeros((9, 6))
+    np.add.at(want, index, weights[:, None] * x)
+    np.testing.assert_allclose(pairs.PointSums(index, 9)(weights, x), want, atol=1e-12)

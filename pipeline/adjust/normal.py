@@ -11,20 +11,16 @@ N_rp N_pp^-1 N_pr is summed per pair of images over their common points (pairs.p
 batched product and a segment sum over all ray pairs), so the cost is linear in the number
 of ray pairs, whatever the number of images; the shared camera columns are summed per point.
 S is dense: every image pair that shares a point fills a block (in a block where images see
-much of the object, nearly all do), and it is factorised by LAPACK's Cholesky.
+much of the object, nearly all do); it is solved in factor.py.
 """
 
-import os
 from dataclasses import dataclass
 
 import numpy as np
 
-# Imported with the module, before adjust() limits BLAS threads: scipy brings its own BLAS,
-# which a limit set before it is loaded does not reach.
-from scipy.linalg import cho_factor, cho_solve, lapack
-from threadpoolctl import threadpool_limits
-
-from pipeline.adjust.pairs import index_sum, pair_sums
+from pipeline.adjust.factor import Factor
+from pipeline.adjust.pairs import index_sum, pair_sums, segment_sum
+from pipeline.adjust.small import bmm, inverse_sym3, tmm
 from pipeline.errors import ConvergenceError
 from pipeline.orient import geometry
 
@@ -47,15 +43,31 @@ class Linearisation:
         return float((self.lw**2).sum() + (self.prior_lw**2).sum())
 
 
+LINEARISE_CHUNK = 16384  # observations per vectorised pass: temporaries stay in cache
+
+
 def linearise(layout, state):
-    a, p = layout.obs_image, layout.obs_point
-    uv, valid, d_params, d_ext, d_point = geometry.linearise(
-        layout.model, layout.sensor, state.points[p], state.rotation[a], state.centre[a],
-        state.params[a])
+    """The Linearisation at `state`, in chunks of LINEARISE_CHUNK observations: the two
+    dozen (chunk, 2, 3) temporaries of the Jacobian stay in the CPU cache (all at once, a
+    block of 600,000 observations took 3 x longer per observation than one of 90,000)."""
+    n = len(layout.obs_image)
+    est = layout.est_index
+    uv = np.empty((n, 2))
+    valid = np.empty(n, bool)
+    jr = np.empty((n, 2, 6 + len(est)))
+    jp = np.empty((n, 2, 3))
     w = 1.0 / layout.sigma_px
+    for s in range(0, n, LINEARISE_CHUNK):
+        e = min(s + LINEARISE_CHUNK, n)
+        a, p = layout.obs_image[s:e], layout.obs_point[s:e]
+        uv[s:e], valid[s:e], d_params, d_ext, d_point = geometry.linearise(
+            layout.model, layout.sensor, state.points[p], state.rotation[a], state.centre[a],
+            state.params[a])
+        ws = w[s:e, :, None]
+        np.multiply(d_ext, ws, out=jr[s:e, :, :6])
+        np.multiply(d_params[:, :, est], ws, out=jr[s:e, :, 6:])
+        np.multiply(d_point, ws * layout.point_free[p][:, None, None], out=jp[s:e])
     residual = layout.uv_px - uv
-    jr = np.concatenate([d_ext, d_params[:, :, layout.est_index]], axis=2) * w[:, :, None]
-    jp = d_point * (w * layout.point_free[p][:, None])[:, :, None]
     prior_w = np.where(layout.weighted[:, None], 1.0 / layout.point_sigma_m, 0.0)
     prior_w = np.nan_to_num(prior_w)
     prior_lw = np.nan_to_num((layout.point_reference - state.points) * prior_w)
@@ -71,14 +83,6 @@ def scatter_points(values, layout):
     return index_sum(layout.obs_point, values, layout.n_points)
 
 
-def scatter_reduced(values, layout):
-    """Sum per-observation (N, 6 + k, ...) values into the reduced system (n_r, ...)."""
-    per_image = np.add.reduceat(values, layout.starts[:-1], axis=0)
-    out = np.zeros((layout.n_reduced,) + values.shape[2:])
-    np.add.at(out, layout.cols, per_image)
-    return out
-
-
 def per_image_products(left, right, layout):
     """(n_images, q, r): sum over each image's observations of left_i^T right_i, for left
     (N, m, q) and right (N, m, r), one matrix product per image (no (N, q, r) temporary)."""
@@ -89,9 +93,15 @@ def per_image_products(left, right, layout):
     return out
 
 
-def gather_reduced(x, layout):
-    """(N, 6 + k, ...) entries of a reduced vector for each observation's image."""
-    return x[layout.cols[layout.obs_image]]
+def local_columns(layout):
+    """(own, shared) local columns of an image as slices where they are contiguous (a
+    common interior: 0:6 and 6:6 + k), else index arrays: slices take views, not copies."""
+    out = []
+    for mask in (~layout.shared_local, layout.shared_local):
+        idx = np.flatnonzero(mask)
+        contiguous = len(idx) and idx[-1] - idx[0] + 1 == len(idx)
+        out.append(slice(idx[0], idx[-1] + 1) if contiguous else idx)
+    return tuple(out)
 
 
 class Normals:
@@ -109,17 +119,29 @@ class Normals:
         blocks = per_image_products(lin.jr, lin.jr, layout)
         for a in range(layout.n_images):
             self.nrr[np.ix_(cols[a], cols[a])] += blocks[a]
-        jr_t, jp_t = np.swapaxes(lin.jr, 1, 2), np.swapaxes(lin.jp, 1, 2)
-        self.br = scatter_reduced(matvec(jr_t, lin.lw), layout)
-        npp = scatter_points(jp_t @ lin.jp, layout)
+        per_image = np.empty((layout.n_images, lin.jr.shape[2]))
+        for a in range(layout.n_images):  # J_a^T l_a: one product per image
+            s, e = layout.starts[a], layout.starts[a + 1]
+            per_image[a] = lin.jr[s:e].reshape(-1, lin.jr.shape[2]).T @ lin.lw[s:e].ravel()
+        self.br = np.zeros(n_r)
+        np.add.at(self.br, cols, per_image)
+        own, shared = local_columns(layout)
+        # Per point, sum_i jp_i^T [jp_i | l_i | jr_i(shared)], row by row of the Jacobians
+        # (point_sums: products with jp_i[r, k] as the weights; no (N, 3, g) array).
+        sums = np.zeros((layout.n_points, 3, 4 + layout.shared_local.sum()))
+        point_sums = layout.point_sums
+        for r in range(2):
+            values = np.concatenate([lin.jp[:, r], lin.lw[:, r, None], lin.jr[:, r, shared]],
+                                    axis=1)
+            for k in range(3):
+                sums[:, k] += point_sums(lin.jp[:, r, k], values)
+        npp = np.ascontiguousarray(sums[:, :, :3])
         npp[:, [0, 1, 2], [0, 1, 2]] += lin.prior_w**2
         npp[~layout.point_free] = np.eye(3)  # fixed points: placeholders, never used
         self.npp = npp
-        self.bp = scatter_points(matvec(jp_t, lin.lw), layout)
-        self.bp += lin.prior_w * lin.prior_lw
-        shared = layout.shared_local
-        self.wo = jp_t @ lin.jr[:, :, ~shared]
-        self.ws = scatter_points(jp_t @ lin.jr[:, :, shared], layout)
+        self.bp = sums[:, :, 3] + lin.prior_w * lin.prior_lw
+        self.wo = tmm(lin.jp, lin.jr[:, :, own])
+        self.ws = np.ascontiguousarray(sums[:, :, 4:])
 
     def check_points_determined(self):
         """ConvergenceError for points whose rays are (nearly) parallel: a singular block."""
@@ -141,9 +163,9 @@ class Normals:
         layout = self.layout
         npp = self.npp.copy()
         npp[:, [0, 1, 2], [0, 1, 2]] *= 1.0 + damping
-        ninv = np.linalg.inv(npp)
-        vo = ninv[layout.obs_point] @ self.wo  # N_pp^-1 N_pr, own columns (N, 3, ko)
-        vs = ninv @ self.ws                    # shared columns, per point (P, 3, g)
+        ninv = inverse_sym3(npp)
+        vo = bmm(ninv[layout.obs_point], self.wo)  # N_pp^-1 N_pr, own columns (N, 3, ko)
+        vs = bmm(ninv, self.ws)                    # shared columns, per point (P, 3, g)
         s = self.nrr.copy()
         s[np.diag_indices_from(s)] *= 1.0 + damping
         plan, own = layout.plan, layout.own_cols
@@ -155,7 +177,11 @@ class Normals:
             s[cols[off], rows[off]] -= blocks[off]  # the (b, a) blocks, transposed
         sc = layout.shared_cols
         if len(sc):
-            own_shared = per_image_products(vo, self.ws[layout.obs_point], layout)
+            own_shared = np.empty((layout.n_images, vo.shape[2], len(sc)))
+            for a in range(layout.n_images):  # gathered per image: no (N, 3, g) copy of ws
+                i, e = layout.starts[a], layout.starts[a + 1]
+                own_shared[a] = vo[i:e].reshape(-1, vo.shape[2]).T \
+                    @ self.ws[layout.obs_point[i:e]].reshape(-1, len(sc))
             s[own[:, :, None], sc] -= own_shared
             s[sc[:, None], own[:, None, :]] -= np.swapaxes(own_shared, 1, 2)
             s[np.ix_(sc, sc)] -= vs.reshape(-1, len(sc)).T @ self.ws.reshape(-1, len(sc))
@@ -177,7 +203,7 @@ class Reduced:
         layout = self.normals.layout
         out = b_r.copy()
         vb = matvec(np.swapaxes(self.vo, 1, 2), b_p[layout.obs_point])  # (N, ko, ...)
-        own = np.add.reduceat(vb, layout.starts[:-1], axis=0)  # per image
+        own = segment_sum(vb, layout.starts)  # per image
         out[layout.own_cols] -= own  # distinct columns per image
         sc = layout.shared_cols
         if len(sc):
@@ -196,70 +222,15 @@ class Reduced:
             wx += matvec(normals.ws, np.broadcast_to(x_r[sc], (layout.n_points,) + x_r[sc].shape))
         return matvec(self.ninv, b_p - wx)
 
-    def factor(self, null_space=None):
+    def factor(self, null_space=None, reuse=None, overwrite=False):
         """Factorise S, equilibrated; with `null_space` (n_r, d) the datum defect is filled
-        by adding its orthonormalised span, which gives a generalised inverse of S."""
-        return Factor(self.s, null_space)
+        by adding its orthonormalised span, which gives a generalised inverse of S. With
+        `reuse` (an earlier Factor of a similar S), a large S is solved by conjugate
+        gradients preconditioned by that factor instead (factor.py). `overwrite`: S may be
+        scaled in place (it is 0.3 GB at 1,000 images; s is then no longer S)."""
+        return Factor(self.s, null_space, reuse, overwrite)
 
     def solve(self, factor):
         """Step (dx_r, dx_p) for the normal equations' own right-hand side."""
         x_r = factor.solve(self.reduce_rhs(self.normals.br, self.normals.bp))
         return x_r, self.back_substitute(x_r, self.normals.bp)
-
-
-def equilibrated(s, null_space=None):
-    """(D S D (+ span of D^-1 null_space), d) with D = diag(S)^-1/2: unit diagonal, so one
-    pivot threshold fits unknowns of any unit."""
-    diag = np.diag(s).copy()
-    diag[diag <= 0] = 1.0
-    d = 1.0 / np.sqrt(diag)
-    scaled = s * d[:, None]  # in place from here: S of 1,000 images is 0.3 GB
-    scaled *= d[None, :]
-    if null_space is not None:
-        q, _ = np.linalg.qr(null_space / d[:, None])
-        scaled += q @ q.T
-    return scaled, d
-
-
-LARGE_SYSTEM = 2000  # from this size of S, its factorisation and inverse use 2 BLAS threads
-
-
-def blas_threads(n):
-    """BLAS threads for dense n x n work: 1 for the small systems of most blocks (threads on
-    busy cores spin longer than the work takes), up to 2 past LARGE_SYSTEM, where the
-    n^3 / 3 flops of the Cholesky factor dominate an iteration (1,000 images: n = 6,010)."""
-    return min(2, os.cpu_count() or 1) if n >= LARGE_SYSTEM else 1
-
-
-class Factor:
-    """Cholesky factor (LAPACK) of the equilibrated S (see `equilibrated`)."""
-
-    def __init__(self, s, null_space=None):
-        scaled, self.d = equilibrated(s, null_space)
-        # LinAlgError unless positive definite
-        with threadpool_limits(limits=blas_threads(len(s)), user_api="blas"):
-            self.lower = cho_factor(scaled, lower=True, overwrite_a=True, check_finite=False)
-        pivots = np.diag(self.lower[0]) ** 2
-        if not np.isfinite(pivots).all():
-            raise np.linalg.LinAlgError("factor is not finite")
-        self.pivots = pivots
-
-    def solve(self, rhs):
-        d = self.d.reshape((-1,) + (1,) * (np.ndim(rhs) - 1))
-        return d * cho_solve(self.lower, d * rhs, check_finite=False)
-
-    def inverse(self):
-        """S^-1 from the factor (LAPACK potri: n^3 / 3 after the factorisation)."""
-        with threadpool_limits(limits=blas_threads(len(self.d)), user_api="blas"):
-            inv, info = lapack.dpotri(self.lower[0], lower=1)
-        if info != 0:
-            raise np.linalg.LinAlgError("inverse of the factor failed")
-        inv = np.tril(inv)
-        inv += np.tril(inv, -1).T
-        inv *= self.d[:, None]
-        inv *= self.d[None, :]
-        return inv
-
-    def smallest_pivot(self):
-        """min L_ii^2: an upper bound of the smallest eigenvalue, ~0 when S is singular."""
-        return float(self.pivots.min())

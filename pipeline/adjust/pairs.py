@@ -3,7 +3,7 @@
 Eliminating a point couples every two images that observe it. For each free point and each
 two of its observations i <= j (image a_i <= a_j, i == j included) there is one "ray pair";
 ray pairs are sorted by their image pair (a, b), so a sum over the common points of an image
-pair is one contiguous segment (np.add.reduceat). Building this once per layout costs one
+pair is one contiguous segment (segment_sum). Building this once per layout costs one
 sort; it replaces a loop over image pairs whose count grows with images^2.
 
 The local columns of an image (6 exterior + k camera unknowns) are split into the image's own
@@ -39,6 +39,34 @@ def index_sum(index, values, n):
     ones = np.ones(len(index))
     summed = csr_matrix((ones, (index, np.arange(len(index)))), shape=(n, len(index))) @ flat
     return np.asarray(summed).reshape((n,) + values.shape[1:])
+
+
+def segment_sum(values, bounds):
+    """(S, ...) sums of values (M, ...) over the contiguous segments bounds[s]:bounds[s + 1]
+    (bounds (S + 1,), ascending, from 0 to M; empty segments sum to 0). One sparse matrix
+    product with the bounds as its row pointer: 10 x faster than np.add.reduceat over the
+    many short segments of ray pairs."""
+    m = len(values)
+    flat = values.reshape(m, int(np.prod(values.shape[1:])))
+    rows = csr_matrix((np.ones(m), np.arange(m), np.asarray(bounds) - bounds[0]),
+                      shape=(len(bounds) - 1, m))
+    return np.asarray(rows @ flat).reshape((len(bounds) - 1,) + values.shape[1:])
+
+
+class PointSums:
+    """Weighted sums per point, sum over the observations i of point p of w_i x_i, as
+    sparse matrix products whose structure (observations sorted by point) is built once:
+    the products w_i x_i are never formed as an (N, ...) array."""
+
+    def __init__(self, obs_point, n_points):
+        self.order = np.argsort(obs_point, kind="stable")
+        self.indptr = np.searchsorted(obs_point[self.order], np.arange(n_points + 1))
+        self.shape = (n_points, len(obs_point))
+
+    def __call__(self, weights, values):
+        """(P, m): weights (N,), values (N, m)."""
+        rows = csr_matrix((weights[self.order], self.order, self.indptr), shape=self.shape)
+        return rows @ values
 
 
 def point_groups(obs_point, point_free):
@@ -81,6 +109,35 @@ def _batches(plan):
 LOOP_SEGMENT = 32  # mean ray pairs per image pair from which one BLAS product per pair wins
 
 
+def _own_ranges(plan):
+    """(lo, contiguous) per image pair: a pair (a, a) holds only the rays (i, i) of image a
+    (an image sees a point once); where those are the contiguous observations lo .. lo + len
+    (every point of the image free), they need no gather."""
+    seg = plan.segments
+    lo = np.minimum.reduceat(plan.ray_i, seg[:-1])
+    hi = np.maximum.reduceat(plan.ray_i, seg[:-1])
+    own = (plan.pair_a == plan.pair_b) & (hi - lo + 1 == np.diff(seg))
+    return lo, own
+
+
+def _pair_sums_loop(plan, left, right, out):
+    """pair_sums with one BLAS product per image pair; the own-image pairs straight from
+    the observations, the others from their gathered ray pairs."""
+    seg, (q, r) = plan.segments, (left.shape[2], right.shape[2])
+    lo, own = _own_ranges(plan)
+    lengths = np.diff(seg)
+    rays = np.flatnonzero(np.repeat(~own, lengths))
+    li = left[plan.ray_i[rays]].reshape(-1, q)
+    rj = right[plan.ray_j[rays]].reshape(-1, r)
+    at = 3 * np.concatenate([[0], np.cumsum(np.where(own, 0, lengths))])
+    for n in range(plan.n_pairs):  # rows 3 t .. 3 t' of the gathered ray pairs
+        if own[n]:
+            i, e = lo[n], lo[n] + lengths[n]
+            out[n] = left[i:e].reshape(-1, q).T @ right[i:e].reshape(-1, r)
+        else:
+            out[n] = li[at[n]:at[n + 1]].T @ rj[at[n]:at[n + 1]]
+
+
 def pair_sums(plan, left, right):
     """(n_pairs, q, r): for each image pair the sum over its ray pairs of left_i^T right_j,
     left (N, 3, q) and right (N, 3, r) per observation.
@@ -91,16 +148,12 @@ def pair_sums(plan, left, right):
     slower still)."""
     out = np.empty((plan.n_pairs, left.shape[2], right.shape[2]))
     if plan.n_pairs and plan.segments[-1] >= LOOP_SEGMENT * plan.n_pairs:
-        seg = plan.segments
-        li = left[plan.ray_i].reshape(-1, left.shape[2])
-        rj = right[plan.ray_j].reshape(-1, right.shape[2])
-        for n in range(plan.n_pairs):  # rows 3 t .. 3 t' of the gathered ray pairs
-            out[n] = li[3 * seg[n]:3 * seg[n + 1]].T @ rj[3 * seg[n]:3 * seg[n + 1]]
+        _pair_sums_loop(plan, left, right, out)
         return out
     for p0, p1 in _batches(plan):
         t0, t1 = plan.segments[p0], plan.segments[p1]
         prod = np.swapaxes(left[plan.ray_i[t0:t1]], 1, 2) @ right[plan.ray_j[t0:t1]]
-        out[p0:p1] = np.add.reduceat(prod, plan.segments[p0:p1] - t0, axis=0)
+        out[p0:p1] = segment_sum(prod, plan.segments[p0:p1 + 1])
     return out
 
 

@@ -21,7 +21,9 @@ API (used by pipeline.adjust.engine.adjust(..., flex=table)):
         pipeline.boards.table.BoardLayout, of the boards to flex; every board of it with 3
         targets in the adjustment, none of them a point unknown, gets k1, k2 (start 0). The
         state's points of such a board must be its layout placed rigidly.
-    jacobian(layout, state, d_point) -> (N, 2, 2 n_flex) d(observation)/d(k1, k2)
+    point_derivative(layout, state) -> (P, 3, 2) dX/d(k1, k2) of every point
+    jacobian(layout, d_flex, d_point, obs) -> (n, 2, 2 n_flex) d(observation)/d(k1, k2) of
+        the observations `obs` (a slice) from d_flex = point_derivative(...)
     moved(layout, points, flex, step_reduced) -> (points, flex) after a step
     point_std(layout, state, cov, std) -> (P, 3) std with those of flexed points from their
         board's pose and flex covariance
@@ -140,7 +142,7 @@ def normals(flex, points, values):
     return rotation[:, :, 2]
 
 
-def _point_derivative(layout, state):
+def point_derivative(layout, state):
     """(P, 3, 2) dX/d(k1, k2) of every point (0 off flexed boards)."""
     flex = layout.flex
     out = np.zeros((layout.n_points, 3, 2))
@@ -150,16 +152,16 @@ def _point_derivative(layout, state):
     return out
 
 
-def jacobian(layout, state, d_point):
-    """(N, 2, 2 n_flex): d_point (N, 2, 3) times n (1 - u^2, 1 - v^2) for the observations of
-    flexed points, 0 elsewhere."""
-    n_obs, nf = len(layout.obs_point), len(layout.flex.names)
+def jacobian(layout, d_flex, d_point, obs=slice(None)):
+    """(n, 2, 2 n_flex): d_point (n, 2, 3) of the observations `obs` times dX/dk = n (1 - u^2,
+    1 - v^2) (d_flex, from point_derivative) for the observations of flexed points, else 0."""
+    obs_point = layout.obs_point[obs]
+    n_obs, nf = len(obs_point), len(layout.flex.names)
     out = np.zeros((n_obs, 2, nf, 2))
-    board = layout.flex.board[layout.obs_point]
+    board = layout.flex.board[obs_point]
     rows = np.flatnonzero(board >= 0)
     if len(rows):
-        d_x = _point_derivative(layout, state)[layout.obs_point[rows]]
-        out[rows, :, board[rows]] = d_point[rows] @ d_x
+        out[rows, :, board[rows]] = d_point[rows] @ d_flex[obs_point[rows]]
     return out.reshape(n_obs, 2, 2 * nf)
 
 
@@ -184,7 +186,7 @@ def point_std(layout, state, cov, std):
 
     flex = layout.flex
     rows = np.flatnonzero(flex.board >= 0)
-    d_k = _point_derivative(layout, state)[rows]  # (M, 3, 2)
+    d_k = point_derivative(layout, state)[rows]  # (M, 3, 2)
     cols = flex_columns(layout)[flex.board[rows]]  # (M, 2)
     out = std.copy()
     board = layout.point_board[rows] if layout.point_board is not None else -np.ones(len(rows), int)

@@ -8,11 +8,12 @@ per-image and Maas-style (per_image_io) interior orientation differ only in `cam
 """
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
 from pipeline.adjust import flex, rigid
-from pipeline.adjust.pairs import PairPlan, build_plan
+from pipeline.adjust.pairs import PairPlan, PointSums, build_plan
 from pipeline.camera import PARAM_INDEX, PARAM_NAMES
 from pipeline.orient.geometry import rotation_from_vector
 
@@ -49,6 +50,11 @@ class Layout:
     board_names: tuple = ()
     # Board flex (pipeline/adjust/flex.py): a flex.FlexLayout, its k1, k2 unknowns last.
     flex: object = None
+
+    @cached_property
+    def point_sums(self):
+        """Weighted sums per point over its observations (pairs.PointSums), built once."""
+        return PointSums(self.obs_point, self.n_points)
 
     @property
     def n_images(self):

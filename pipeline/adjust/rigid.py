@@ -10,7 +10,8 @@ API (used by pipeline.adjust.engine.adjust(..., boards=...)):
         the reduced system, so the Schur complement, the covariance and data snooping treat
         them like a common camera parameter. The state's points of a board must already be
         one rigid transform of the board's layout (start values from pipeline.boards.start).
-    jacobian(layout, state, d_point) -> (N, 2, 6 n_boards) d(observation)/d(board poses)
+    jacobian(layout, state, d_point, obs) -> (M, 2, 6 n_boards) d(observation)/d(board poses)
+        of the observations `obs` (a slice)
     moved(layout, old_points, new_points, step_reduced) -> points after a step
     point_std(layout, state, cov) -> (P, 3) a posteriori std of the board points (from the
         pose covariance; other points are left 0)
@@ -82,15 +83,16 @@ def attach(layout, state, boards):
     return layout, state
 
 
-def jacobian(layout, state, d_point):
-    """(N, 2, 6 n_boards): d_point (N, 2, 3) times dX/d(pose) = [I, -[X - c]x] for the
-    observations of board points, 0 elsewhere."""
-    n_obs, nb = len(layout.obs_point), len(layout.board_names)
+def jacobian(layout, state, d_point, obs=slice(None)):
+    """(M, 2, 6 n_boards): d_point (M, 2, 3) of the observations `obs` (a slice of the
+    layout's) times dX/d(pose) = [I, -[X - c]x] for observations of board points, else 0."""
+    obs_point = layout.obs_point[obs]
+    n_obs, nb = len(obs_point), len(layout.board_names)
     out = np.zeros((n_obs, 2, nb, 6))
-    board = layout.point_board[layout.obs_point]
+    board = layout.point_board[obs_point]
     rows = np.flatnonzero(board >= 0)
     if len(rows):
-        rel = state.points[layout.obs_point[rows]] - centroids(layout, state.points)[board[rows]]
+        rel = state.points[obs_point[rows]] - centroids(layout, state.points)[board[rows]]
         d_x = np.concatenate([np.broadcast_to(np.eye(3), rel.shape + (3,)), -skew(rel)], axis=2)
         out[rows, :, board[rows]] = d_point[rows] @ d_x
     return out.reshape(n_obs, 2, 6 * nb)

@@ -32,19 +32,24 @@ def incidence_angle(points_cam):
     return np.arctan2(np.hypot(p[..., 0], p[..., 1]), -p[..., 2])
 
 
-def _reduced(projection, points_cam, c_mm):
-    """Ideal reduced coordinates b, with t = cos(alpha), unit ray u and |P|."""
+def _reduced(projection, points_cam, params):
+    """Ideal reduced coordinates as components xb, yb (...) of the broadcast shape, with the
+    validity mask, the unit ray (ux, uy, uz), 1 / |P|, t = cos(alpha) (1 where invalid) and
+    h(t), and the broadcast params (..., 10). Components, not (..., 3) broadcasting: ~3 x
+    faster on the arrays of a block."""
     p = np.asarray(points_cam, dtype=float)
-    norm = np.linalg.norm(p, axis=-1)
-    safe = np.where(norm > 0, norm, 1.0)
-    u = p / safe[..., None]
-    t = -u[..., 2]
+    shape = np.broadcast_shapes(p.shape[:-1], params.shape[:-1])
+    p = np.broadcast_to(p, shape + (3,))
+    params = np.broadcast_to(params, shape + (params.shape[-1],))
+    norm = np.sqrt(p[..., 0] ** 2 + p[..., 1] ** 2 + p[..., 2] ** 2)
+    inv = 1.0 / np.where(norm > 0, norm, 1.0)
+    ux, uy, uz = p[..., 0] * inv, p[..., 1] * inv, p[..., 2] * inv
+    t = -uz
     valid = (norm > 0) & projection.valid_incidence(np.arccos(np.clip(t, -1.0, 1.0)))
-    # Keep h finite where the point is invalid; those entries are masked, never used.
-    t_safe = np.where(valid, t, 1.0)
-    h = projection.h(t_safe)
-    b = (c_mm * h)[..., None] * u[..., :2]
-    return b, valid, t_safe, h, u, safe
+    t = np.where(valid, t, 1.0)  # finite placeholders where invalid (masked)
+    h = projection.h(t)
+    ch = params[..., 0] * h
+    return ch * ux, ch * uy, valid, (ux, uy, uz), inv, t, h, params
 
 
 def project(model, points_cam, params):
@@ -54,38 +59,48 @@ def project(model, points_cam, params):
     the projection centre) get finite placeholder coordinates; always use the mask.
     """
     projection = get_projection(model)
-    params = np.asarray(params, dtype=float)
-    b, valid, *_ = _reduced(projection, points_cam, params[..., 0])
-    xy = params[..., 1:3] + b + additional.correction(b, params)
-    return xy, valid
+    xb, yb, valid, *_, params = _reduced(projection, points_cam,
+                                         np.asarray(params, dtype=float))
+    dx, dy, _ = additional.correction_terms(xb, yb, params, derivatives=False)
+    return np.stack([params[..., 1] + xb + dx, params[..., 2] + yb + dy], axis=-1), valid
 
 
 def project_with_jacobians(model, points_cam, params):
-    """Like :func:`project`, plus dq_dparams (..., 2, 10) and dq_dpoint (..., 2, 3)."""
+    """Like :func:`project`, plus dq_dparams (..., 2, 10) and dq_dpoint (..., 2, 3).
+
+    Computed on component arrays (x, y, z each (...)): for the 90,000 observations of a
+    block, (..., 2, 3) broadcasting and batched 2 x 2 products cost several times more."""
     projection = get_projection(model)
-    params = np.asarray(params, dtype=float)
+    xb, yb, valid, (ux, uy, uz), inv, t, h, params = _reduced(
+        projection, points_cam, np.asarray(params, dtype=float))
+    shape = xb.shape
     c = params[..., 0]
-    b, valid, t, h, u, norm = _reduced(projection, points_cam, c)
-    xy = params[..., 1:3] + b + additional.correction(b, params)
-
-    dq_db = np.eye(2) + additional.dcorrection_db(b, params)  # (..., 2, 2)
-    # db/dP = c [h'(t) q (x) dt/dP + h dq/dP] with q = u[:2], dt/dP = (-e_z - t u) / |P|.
-    e_z = np.array([0.0, 0.0, 1.0])
-    dt_dp = (-e_z - t[..., None] * u) / norm[..., None]
-    dq_dp = (np.eye(3)[:2] - u[..., :2, None] * u[..., None, :]) / norm[..., None, None]
+    ch = c * h
     dh = projection.dh_dt(t)
-    db_dp = c[..., None, None] * (
-        dh[..., None, None] * u[..., :2, None] * dt_dp[..., None, :] + h[..., None, None] * dq_dp
-    )
-    dq_dpoint = dq_db @ db_dp
+    dx, dy, (mxx, mxy, myx, myy) = additional.correction_terms(xb, yb, params)
+    mxx, myy = mxx + 1.0, myy + 1.0  # dq/db = I + d correction / db
+    xy = np.stack([params[..., 1] + xb + dx, params[..., 2] + yb + dy], axis=-1)
 
-    shape = np.broadcast_shapes(xy.shape[:-1]) + (2, len(PARAM_NAMES))
-    dq_dparams = np.zeros(shape)
-    db_dc = (h[..., None] * u[..., :2])
-    dq_dparams[..., 0] = (dq_db @ db_dc[..., None])[..., 0]
-    dq_dparams[..., 0, 1] = 1.0
-    dq_dparams[..., 1, 2] = 1.0
-    dq_dparams[..., 3:] = additional.dcorrection_dap(b)
+    # db/dP = c [h'(t) q dt/dP^T + h dq/dP] with q = (ux, uy), dt/dP = (-e_z - t u) / |P|,
+    # dq/dP = (I[:2] - q u^T) / |P|.
+    g = c * dh * inv
+    cx, cy = g * ux, g * uy  # c h' q / |P|
+    dt = (-t * ux, -t * uy, -1.0 - t * uz)
+    hi = ch * inv
+    u = (ux, uy, uz)
+    dbx = [cx * dt[k] - hi * ux * u[k] for k in range(3)]
+    dby = [cy * dt[k] - hi * uy * u[k] for k in range(3)]
+    dbx[0] = dbx[0] + hi
+    dby[1] = dby[1] + hi
+    dq_dpoint = np.empty(shape + (2, 3))
+    for k in range(3):
+        dq_dpoint[..., 0, k] = mxx * dbx[k] + mxy * dby[k]
+        dq_dpoint[..., 1, k] = myx * dbx[k] + myy * dby[k]
+    dq_dparams = np.empty(shape + (2, len(PARAM_NAMES)))
+    dq_dparams[..., 0, 0] = (mxx * ux + mxy * uy) * h  # db/dc = h q
+    dq_dparams[..., 1, 0] = (myx * ux + myy * uy) * h
+    dq_dparams[..., :, 1:3] = np.eye(2)
+    additional.dcorrection_dap_into(dq_dparams[..., 3:], xb, yb)
     return xy, valid, dq_dparams, dq_dpoint
 
 

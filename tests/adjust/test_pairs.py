@@ -14,10 +14,12 @@ def random_block(rng, n_images=7, n_points=60):
     return img, pt, free
 
 
+@pytest.mark.parametrize("all_free", [True, False])
 @pytest.mark.parametrize("loop", [True, False])
-def test_pair_sums_and_products_match_brute_force(monkeypatch, loop):
+def test_pair_sums_and_products_match_brute_force(monkeypatch, loop, all_free):
     rng = np.random.default_rng(1)
     img, pt, free = random_block(rng)
+    free |= all_free  # all free: the own-image pairs are contiguous observations
     monkeypatch.setattr(pairs, "LOOP_SEGMENT", 1 if loop else 10**9)
     monkeypatch.setattr(pairs, "CHUNK", 50)  # several batches, cut at image pairs
     plan = pairs.build_plan(img, pt, free, 7)
@@ -45,3 +47,19 @@ def test_pair_sums_and_products_match_brute_force(monkeypatch, loop):
                 a, b = img[i], img[j]
                 want[i] += sym[4 * a:4 * a + 4, 4 * b:4 * b + 4] @ x[j].T
     np.testing.assert_allclose(pairs.pair_products(plan, blocks, x), want, atol=1e-12)
+
+
+def test_segment_sum_and_point_sums_match_add_at():
+    rng = np.random.default_rng(2)
+    values = rng.normal(size=(40, 3, 2))
+    bounds = np.array([0, 5, 5, 17, 40])  # one empty segment
+    want = np.stack([values[a:b].sum(0) for a, b in zip(bounds[:-1], bounds[1:])])
+    np.testing.assert_allclose(pairs.segment_sum(values, bounds), want, atol=1e-12)
+    np.testing.assert_allclose(pairs.segment_sum(values[5:17], bounds[1:3]), want[1:2],
+                               atol=1e-12)  # bounds need not start at 0
+    index = rng.integers(0, 9, 40)
+    index[index == 4] = 5  # a point without observations sums to 0
+    weights, x = rng.normal(size=40), rng.normal(size=(40, 6))
+    want = np.zeros((9, 6))
+    np.add.at(want, index, weights[:, None] * x)
+    np.testing.assert_allclose(pairs.PointSums(index, 9)(weights, x), want, atol=1e-12)

@@ -76,6 +76,13 @@ def _summary(results):
         if survey.get("scale") == "boards":
             rows.append(("scale", f"from the layouts of {len(survey['boards']['boards'])} "
                          f"board(s); frame of board {survey['boards']['datum']}"))
+            bends = {b: e["flex_m"] for b, e in survey["boards"]["boards"].items()
+                     if "flex_m" in e}
+            if bends:
+                rows.append(("board flex k1, k2 (sag at the centre)", "; ".join(
+                    f"{b}: " + ", ".join(f"{e[t]['value'] * 1e3:.2f} +/- {e[t]['std'] * 1e3:.2f}"
+                                         for t in ("k1", "k2")) + " mm"
+                    for b, e in bends.items())))
         else:
             rows.append(("scale", "arbitrary (no reference, no distances)" if factor is None
                          else f"from {len(survey['distances'])} distance(s): factor "

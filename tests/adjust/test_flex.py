@@ -14,6 +14,7 @@ from pipeline.boards.block import adjust_on_boards
 from pipeline.boards.start import board_start
 from pipeline.camera import PARAM_NAMES
 from pipeline.config import AdjustmentConfig
+from pipeline.report.html import _summary
 from tests.blocks import TRUTH_PARAMS
 from tests.board_blocks import board_block
 
@@ -118,5 +119,7 @@ def test_board_run_reports_the_flex_with_its_std():
         bend = boards[name]["flex_m"]
         for i, term in enumerate(flex.TERMS):
             assert abs(bend[term]["value"] - FLEX_M[k, i]) < 3 * bend[term]["std"]
+    assert "board flex k1, k2" in _summary(out.results)
     plain = adjust_on_boards(bb.block.observations, bb.layout, camera, AdjustmentConfig())
     assert not any("flex_m" in b for b in plain.results.to_json()["boards"]["boards"].values())
+    assert "board flex" not in _summary(plain.results)

@@ -59,6 +59,13 @@ class FlexLayout:
                        basis=self.basis[points])
 
 
+def bend_basis(xy, lo, hi):
+    """(..., 2) 1 - u^2, 1 - v^2 of board-frame xy (..., 2) m on a board whose layout spans
+    lo..hi (2,) in x and y: z' = z + bend_basis(...) @ (k1, k2) (module docstring)."""
+    half = (np.asarray(hi, float) - lo) / 2
+    return 1.0 - ((np.asarray(xy, float) - (np.asarray(lo, float) + half)) / half) ** 2
+
+
 def _basis(table):
     """{id: (1 - u^2, 1 - v^2)} of every id of the table, normalised per board."""
     ids, board = tuple(table.ids), np.asarray(table.board, dtype=object)
@@ -72,7 +79,7 @@ def _basis(table):
             raise InputError(f"board {name!r}: its layout has no extent in x or y; the flex "
                              "paraboloid needs the board's plane to be its x-y plane "
                              "(adjustment.board_flex: off)")
-        out[rows] = 1.0 - ((xy[rows] - (lo + hi) / 2) / half) ** 2
+        out[rows] = bend_basis(xy[rows], lo, hi)
     return dict(zip(ids, out)), dict(zip(ids, np.asarray(table.xyz_m, float)))
 
 

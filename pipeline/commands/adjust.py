@@ -50,12 +50,18 @@ def main(args):
     for name in ("results.json", "points.csv"):
         (out_dir / name).unlink(missing_ok=True)
     check_adjustment(len(observations), cfg.memory_gb)
-    if reference is None and cfg.input.boards:  # boards of known layout, points.csv
+    charuco_flex = cfg.targets.charuco is not None and reference is None  # board_setup
+    if reference is None and (cfg.input.boards or charuco_flex):  # boards, points.csv
         from pipeline.boards.block import adjust_on_boards
         from pipeline.boards.table import read_boards
 
-        outcome = adjust_on_boards(observations, read_boards(cfg.input.boards), cfg.camera,
-                                   cfg.adjustment, targets=cfg.targets)
+        boards = read_boards(cfg.input.boards) if cfg.input.boards else None
+        if charuco_flex:  # a ChArUco board that may flex: in the board machinery
+            from pipeline.workflow.charuco_run import board_layout
+
+            boards = board_layout(cfg, boards)
+        outcome = adjust_on_boards(observations, boards, cfg.camera, cfg.adjustment,
+                                   targets=cfg.targets)
         result, typed = outcome.result, outcome.results
         io.write_reference(out_dir / "points.csv", outcome.points)
     elif reference is None:  # no survey: bootstrapped from the coded targets, points.csv

@@ -5,7 +5,9 @@ The object frame is the board's (pipeline.detect.charuco_board): camera poses ar
 Per pixel: the green-channel ray of the truth camera meets the board plane, and the printed
 reflectance is sampled there; pixels whose 3 x 3 footprint samples (through the local affine
 map pixel -> board, from central differences) disagree are averaged over supersample^2
-sub-samples. The board's plane beyond its white margin has the `background` reflectance;
+sub-samples (a bent board, charuco.flex_k1_m / flex_k2_m: the ray meets the paraboloid of
+pipeline/adjust/flex.py instead). The board's plane beyond its white margin has the
+`background` reflectance;
 rays that miss the plane, and everything beyond the field of view, are dark. One grey for
 all three channels (no chromatic aberration: the detector reads green). The sensor (blur,
 noise, sRGB) is sensor.py's.
@@ -82,16 +84,47 @@ def exterior_in_board(axes, origin):
     return -axes.T @ origin, angles_from_matrix(rotation)
 
 
-def _board_xy(camera, axes, origin, uv, fov_half):
+def bend(cfg, board):
+    """The board's bend out of its plane (charuco.flex_k1_m, flex_k2_m): a function of
+    board-frame xy (..., 2) giving dz (...) m, or None for a flat board. The paraboloid of
+    pipeline/adjust/flex.py over the extent of the inner corners, held constant beyond the
+    board's outer edge (one square past them)."""
+    k = np.array([cfg.charuco.flex_k1_m, cfg.charuco.flex_k2_m])
+    if not k.any():
+        return None
+    from pipeline.adjust.flex import bend_basis
+
+    lo, hi = board.corners_m[:, :2].min(0), board.corners_m[:, :2].max(0)
+    edge = board.cfg.square_m
+    return lambda xy: bend_basis(np.clip(xy, lo - edge, hi + edge), lo, hi) @ k
+
+
+def bent_corners(board, bent):
+    """(N, 3) board-frame corners, bent out of the plane by `bent` (from bend) if any."""
+    corners = board.corners_m.copy()
+    if bent is not None:
+        corners[:, 2] += bent(corners[:, :2])
+    return corners
+
+
+BEND_ITERATIONS = 6  # fixed point on the bent board: its slope (~1e-2) shrinks the error each
+
+
+def _board_xy(camera, axes, origin, uv, fov_half, bent=None):
     """Board-frame (x, y) m of the rays of pixels uv (..., 2); NaN where none meets the board
-    in front of the camera within the field of view."""
+    in front of the camera within the field of view. A bent board (`bent` from bend): the
+    ray's point at z = bent(x, y), by fixed-point iteration from the plane."""
     ray, ok = camera.unproject_px(uv)
     ok &= incidence_angle(ray) <= fov_half
     z_b = axes[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = (origin @ z_b) / (ray @ z_b)
-        hit = t[..., None] * ray - origin
-        xy = np.stack([hit @ axes[:, 0], hit @ axes[:, 1]], -1)
+        dz = 0.0
+        for _ in range(1 if bent is None else BEND_ITERATIONS):
+            t = (origin @ z_b + dz) / (ray @ z_b)
+            hit = t[..., None] * ray - origin
+            xy = np.stack([hit @ axes[:, 0], hit @ axes[:, 1]], -1)
+            if bent is not None:
+                dz = np.where(np.isfinite(xy).all(-1), bent(np.nan_to_num(xy)), np.nan)
     return np.where((ok & (t > 0))[..., None], xy, np.nan), ray
 
 
@@ -110,7 +143,8 @@ def render_view(cfg, board, camera, axes, origin):
         r1 = min(r0 + ROWS_PER_CHUNK, h)
         cols, rows = np.meshgrid(np.arange(-1, w + 1, dtype=float),
                                  np.arange(r0 - 1, r1 + 1, dtype=float))
-        xy, ray = _board_xy(camera, axes, origin, np.stack([cols, rows], -1), fov_half)
+        xy, ray = _board_xy(camera, axes, origin, np.stack([cols, rows], -1), fov_half,
+                            bend(cfg, board))
         inner = xy[1:-1, 1:-1]
         d_col = (xy[1:-1, 2:] - xy[1:-1, :-2]) / 2
         d_row = (xy[2:, 1:-1] - xy[:-2, 1:-1]) / 2
@@ -137,13 +171,14 @@ def truth_corners(cfg, board, camera, axes, origins, names):
     fov_half = np.radians(cfg.camera.field_of_view_deg / 2)
     images, ids, uv_all, extra = [], [], [], {c: [] for c in EXTRA_COLUMNS}
     step = board.cfg.square_m / 2
+    corners = bent_corners(board, bend(cfg, board))
     for name, ax, org in zip(names, axes, origins):
-        p = org + board.corners_m @ ax.T
+        p = org + corners @ ax.T
         uv, ok = camera.project_px(p)
         alpha = incidence_angle(p)
         ok &= alpha <= fov_half
         cos_obl = np.abs(_unit_rows(p) @ ax[:, 2])
-        near = [camera.project_px(org + (board.corners_m + e) @ ax.T)[0]
+        near = [camera.project_px(org + (corners + e) @ ax.T)[0]
                 for e in (np.array([step, 0, 0]), np.array([0, step, 0]))]
         square = 2 * np.minimum(*[np.linalg.norm(q - uv, axis=-1) for q in near])
         pick = np.flatnonzero(ok)
@@ -181,6 +216,8 @@ def run_config(cfg, camera):
             "input": {"images": "images"},
             "adjustment": {"mode": "bundle"},
             "output": {"dir": "out"}}
+    if bend(cfg, Board(cfg.charuco.board)) is not None:  # a bent board: estimate its flex
+        data["adjustment"]["board_flex"] = "paraboloid"
     build(RunConfig, data)
     return data
 

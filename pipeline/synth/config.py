@@ -156,6 +156,10 @@ class CharucoViewsConfig:
                                  min=0.0, max=80.0, unit="deg")
     background: float = option(0.3, "reflectance around the board's white margin",
                                min=0.0, max=1.0)
+    flex_k1_m: float = option(0.0, "the board bent out of its plane: sag at its centre of a "
+                              "bend along x, z + k1 (1 - u^2) (docs/unsurveyed.md, flex)",
+                              unit="m")
+    flex_k2_m: float = option(0.0, "likewise along y: + k2 (1 - v^2)", unit="m")
 
 
 @dataclass(frozen=True)

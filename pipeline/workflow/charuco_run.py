@@ -6,7 +6,10 @@ object frame, and re-finding through the calibrated camera.
   observations form with kind `charuco` (cv2.aruco) or `charuco_model` (re-found).
 - Without input.reference the board layout is the reference: every corner a fixed control
   point and datum control, so the board frame is the object frame and its printed size the
-  block's scale (`board_setup`). Eccentricity is off: corners are points, not discs.
+  block's scale (`board_setup`). With adjustment.board_flex the board goes through the board
+  machinery instead (`board_layout`, pipeline.boards.block.adjust_on_boards): the datum
+  board, same frame and scale, its flex estimated. Eccentricity is off: corners are points,
+  not discs.
 - After the first adjustment every image is measured again through the calibrated camera
   (`remeasure`), and the block adjusted once more.
 """
@@ -49,12 +52,34 @@ def measure_corners(name, green, cfg, camera):
     return corner_rows(name, corners), summary, corners
 
 
+def flexed(cfg, reference):
+    """A run whose ChArUco board goes through the board machinery (pipeline/boards): no
+    reference and adjustment.board_flex on, so the board's flex is estimated."""
+    return (cfg.targets.charuco is not None and reference is None
+            and cfg.adjustment.board_flex != "off")
+
+
+def board_layout(cfg, boards=None):
+    """The ChArUco board as a BoardLayout (board "charuco", its corners c<N> in the board
+    frame), merged with boards.csv's `boards` if given."""
+    from pipeline.boards.table import BoardLayout
+
+    board = Board(cfg.targets.charuco)
+    layout = BoardLayout.from_rows(["charuco"] * board.n_corners, board.ids, board.corners_m,
+                                   "targets.charuco")
+    return layout if boards is None else boards.merged(layout)
+
+
 def board_setup(cfg, reference):
     """(cfg, reference) of a ChArUco run: without a reference, the board layout with datum
-    control; eccentricity off either way."""
+    control (unless `flexed`: then the board machinery, board_layout, fixes the board);
+    eccentricity off either way."""
     targets = dataclasses.replace(cfg.targets, eccentricity="off")
     adjustment = cfg.adjustment
-    if reference is None:
+    if flexed(cfg, reference):
+        log.info("targets.charuco with adjustment.board_flex: the board is the datum board "
+                 "of the board machinery, its flex estimated")
+    elif reference is None:
         reference = Board(cfg.targets.charuco).reference()
         adjustment = dataclasses.replace(adjustment, datum="control")
         log.info("targets.charuco without input.reference: the board (%d corners) is the "

@@ -161,6 +161,18 @@ def _charuco_again(cfg, obs, results, reference, out_dir):
     return again, results, adjusted
 
 
+def _charuco_on_boards(cfg, outcome, boards, out_dir):
+    """_charuco_again for a ChArUco board in the board machinery (charuco_run.flexed)."""
+    from pipeline.workflow.measure import list_images
+
+    again = charuco_run.remeasure(cfg, list_images(cfg.input.images), outcome.observations,
+                                  outcome.results)
+    log.info("charuco: %d corners after re-finding through the calibrated camera (%d before)",
+             len(again), len(outcome.observations))
+    io.write_observations(out_dir / "observations.csv", again, ("kind",))
+    return stages.adjust_on_boards(again, boards, cfg, out_dir)
+
+
 def _run(cfg, out_dir, force, summary, compare):
     # The earlier run's outputs, as one unit, its observations too; none that this run reads.
     remove_outputs(out_dir, also=("observations.csv",), keep=_inputs(cfg))
@@ -169,6 +181,8 @@ def _run(cfg, out_dir, force, summary, compare):
     if cfg.targets.charuco is not None:  # the board's layout is the reference
         cfg, reference = charuco_run.board_setup(cfg, reference)
     boards = stages.read_boards(cfg, reference)  # bad boards.csv fails before detection
+    if charuco_run.flexed(cfg, reference):  # the board in the board machinery: it can flex
+        boards = charuco_run.board_layout(cfg, boards)
     if boards is None:
         stages.read_distances(cfg, reference)  # bad distances.csv fails before detection
     measured = stages.measure(cfg, out_dir, force, reference)
@@ -182,6 +196,8 @@ def _run(cfg, out_dir, force, summary, compare):
     check_adjustment(len(obs), cfg.memory_gb)
     if boards is not None:  # boards: rigid layouts of unknown pose; writes points.csv
         outcome = stages.adjust_on_boards(obs, boards, cfg, out_dir, measured.unidentified)
+        if cfg.targets.charuco is not None and cfg.targets.charuco.refind and cfg.input.images:
+            outcome = _charuco_on_boards(cfg, outcome, boards, out_dir)
         results, reference = outcome.results, outcome.points
         obs, adjusted_obs = outcome.observations, outcome.adjusted
         summary.observations = len(obs)

@@ -72,6 +72,20 @@ def _first_stage(layout, state, settings):
     return solved, info.iterations
 
 
+def _flat_stage(layout, state, settings, iterations):
+    """(state, iterations) with flat boards first (every camera parameter, no flex): bending
+    the boards from the board start values, before the block has settled, can end in a false
+    minimum (a sheet seen in 7 images bent by -8 mm instead of -0.7: sigma0 11 x the noise);
+    from the flat solution it converges to the truth. Start values only, as _first_stage."""
+    try:
+        solved, _, _, info = levenberg_marquardt(
+            with_parameters(layout, layout.estimated, layout.interior), state,
+            settings.max_iterations, max(settings.tolerance, 1e-2))
+    except ConvergenceError:
+        return state, iterations
+    return solved, iterations + info.iterations
+
+
 GROSS_FLOOR_PX = 20.0  # never a gross error below this: unmodelled distortion at the start
 
 
@@ -131,6 +145,8 @@ def _adjust(observations, reference, camera, settings, initial, boards=None, fle
 
     def staged(layout):
         state, first = _first_stage(layout, start, settings) if initial is None else (start, 0)
+        if initial is None and layout.flex is not None:
+            state, first = _flat_stage(layout, state, settings, first)
         state, lin, cov, iterations = solve(layout, state)
         return state, lin, cov, iterations + first
 

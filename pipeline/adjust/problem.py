@@ -169,10 +169,10 @@ def with_parameters(layout, names, interior="common"):
     cam_index, labels = camera_unknowns(interior, estimated, layout.images)
     if layout.board_names:
         cam_index, labels = rigid.extend_unknowns(cam_index, labels, layout.board_names)
-    if layout.flex is not None:
-        cam_index, labels = flex.extend_unknowns(cam_index, labels, layout.flex.names)
+    # Board flex stays at its start (0) in a start-value stage: a bend fitted before the
+    # distortion is would absorb it and can lead into a false minimum (flex.py).
     return replace(layout, estimated=estimated, interior=interior, cam_index=cam_index,
-                   cam_labels=labels)
+                   cam_labels=labels, flex=None)
 
 
 def subset_layout(layout, keep):

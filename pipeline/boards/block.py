@@ -87,6 +87,12 @@ def start_values(result, layout, poses, datum):
                      placed.roles + ("tie",) * len(loose))
 
 
+def _poses(result, layout, start):
+    """board_poses, but the datum board's pose is the frame itself: not fitted, since with
+    adjustment.board_flex its adjusted targets are its layout bent, not placed."""
+    return {**board_poses(result, layout), start.datum: start.poses[start.datum]}
+
+
 def rigid_of(layout, poses, datum):
     """{id: board} of every board with a pose but the datum board."""
     return {p: b for p, b in zip(layout.ids, layout.board) if b in poses and b != datum}
@@ -126,7 +132,7 @@ def adjust_on_boards(observations, layout, camera_cfg, settings, unidentified=No
     bend = _flexed(layout, settings)
     result = adjust(observations, start.reference, camera_cfg, settings, boards=start.rigid,
                     flex=bend)
-    poses, named = board_poses(result, layout), None
+    poses, named = _poses(result, layout, start), None
     if unidentified is not None and len(unidentified):
         rms = float(np.sqrt(np.mean(np.sum(result.residuals_px**2, axis=1))))
         gate = match_gate * max(rms, RMS_FLOOR_PX)
@@ -141,7 +147,7 @@ def adjust_on_boards(observations, layout, camera_cfg, settings, unidentified=No
             # coded targets the first bundle intersected as tie points.
             result = adjust(observations, reference, camera_cfg, settings, initial=result,
                             boards=rigid_of(layout, poses, start.datum), flex=bend)
-            poses = board_poses(result, layout)
+            poses = _poses(result, layout, start)
     correction, adjusted = None, observations
     if targets is not None and eccentricity.enabled(targets, settings):
         reference = start_values(result, layout, poses, start.datum)

@@ -51,6 +51,10 @@ class TargetsConfig:
                                   min=0.1, unit="px")
     min_diameter_px: float = option(3.0, "smallest disc image measured", min=1.0, unit="px")
     max_diameter_px: float = option(120.0, "largest disc image measured", min=2.0, unit="px")
+    min_relative_diameter: float = option(0.5, "smallest uncoded disc image (major axis) "
+                                          "relative to the median of its 8 nearest discs "
+                                          "(one disc size: specks and print are smaller); "
+                                          "0: off", min=0.0, max=1.0)
     min_axis_ratio: float = option(0.12, "minor / major axis of the disc image (strong "
                                    "compression near the image circle)", min=0.01, max=1.0)
     threshold_ratio: float = option(1.3, "candidate pixels exceed this x their local mean "

@@ -16,6 +16,7 @@ from pipeline.detect import coded
 from pipeline.detect.ellipse import fit_disc
 from pipeline.detect.imageio import GreenImage, from_array
 from pipeline.detect.lit import LitRegion, lit_region
+from pipeline.detect.population import too_small
 
 
 @dataclass(frozen=True)
@@ -200,8 +201,22 @@ def detect(image, cfg, markers=True):
             result.markers.append(m)
         else:
             result.marker_rejections.append((m, reason))
+    fits, ids = _drop_too_small(fits, ids, cfg, rejected)
     result.accepted = [to_detection(f, i) for f, i in zip(fits, ids)]
     return result
+
+
+def _drop_too_small(fits, ids, cfg, rejected):
+    """Uncoded discs much smaller than the discs around them (population.py) are rejected."""
+    uv = np.array([f.centre for f in fits]).reshape(-1, 2)
+    major = np.array([f.axes_px[1] for f in fits])
+    small, pred = too_small(uv, major, np.array([i is not None for i in ids], bool),
+                            cfg.min_relative_diameter)
+    for k in np.flatnonzero(small):
+        rejected.append(cand.Rejected(uv[k], "much smaller than the discs around it (major axis "
+                                      f"{major[k]:.1f} px against {pred[k]:.1f} px: a speck or "
+                                      "print)", fits[k].diameter_px))
+    return ([f for f, s in zip(fits, small) if not s], [i for i, s in zip(ids, small) if not s])
 
 
 def _fit_missing_coded(image, valid, fits, markers, cfg, rejected, lit):

@@ -9,7 +9,10 @@ from pipeline.config import TargetsConfig
 from pipeline.detect.detector import detect
 from tests.detect.disc_render import homography, render
 
-CFG = TargetsConfig()
+# The layouts put 5 and 18 px discs side by side, which no target field of one disc size
+# does: the size test against the neighbours (population.py, tested there) is off here.
+MIXED = {"min_relative_diameter": 0.0}
+CFG = TargetsConfig(**MIXED)
 
 
 def layout(rng, coded=True, rows=2, cols=5):
@@ -94,7 +97,7 @@ def test_dark_dots_on_white_paper():
     rng = np.random.default_rng(7)
     targets = layout(rng, coded=False, rows=1)
     img = render((150, 600), targets, rng=rng, polarity="dark", supersample=6)
-    det = detect(img, TargetsConfig(polarity="dark"))
+    det = detect(img, TargetsConfig(polarity="dark", **MIXED))
     uv, _ = truth(targets)
     err, _ = nearest(det, uv)
     assert np.all(err < 0.08)

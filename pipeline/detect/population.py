@@ -1,0 +1,51 @@
+"""The size test against an image's own disc population: targets share one physical diameter
+(targets.dot_diameter_m), so a disc image's size follows the image scale, which changes
+smoothly from one target to the next. A disc much smaller than the discs around it is a
+speck, wood grain or print, not a target.
+
+On the full-size fisheye renders every target is at least 0.63 of the median diameter of its
+8 nearest discs (near the image circle, at 85 degrees, and the far small discs beside the
+near large ones alike); on the real sheet (tests/data/camcal_dev) every false disc is at most
+0.46 of it, and every dot at least 0.91.
+"""
+
+import numpy as np
+
+NEIGHBOURS = 8  # the discs whose median diameter predicts a disc's size
+MIN_OTHERS = 3  # fewer discs in the image predict nothing
+
+
+def predicted_diameter(uv, diameter, keep, k=NEIGHBOURS):
+    """Median diameter of the (up to) k nearest other kept discs of each disc (NaN where the
+    image holds fewer than MIN_OTHERS other kept discs). uv (N, 2) px, diameter (N,)."""
+    n_others = int(keep.sum()) - 1
+    out = np.full(len(uv), np.nan)
+    if n_others < MIN_OTHERS:
+        return out
+    k = min(k, n_others)
+    dist = np.hypot(*(uv[:, None] - uv[None]).transpose(2, 0, 1))
+    dist[:, ~keep] = np.inf
+    np.fill_diagonal(dist, np.inf)
+    near = np.argpartition(dist, k - 1, axis=1)[:, :k]
+    return np.median(diameter[near], axis=1)
+
+
+def too_small(uv, diameter, exempt, min_ratio):
+    """Mask of discs smaller than `min_ratio` x their predicted diameter, and the prediction.
+
+    Rounds until nothing changes: a cluster of specks predicts itself a small size, and
+    only once its smallest members are out do its neighbours in the target field dominate.
+    `exempt` discs (coded: their marker says they are targets) are never rejected but take
+    part in every prediction. min_ratio 0 turns the test off."""
+    uv = np.asarray(uv, float).reshape(-1, 2)
+    diameter = np.asarray(diameter, float)
+    keep = np.ones(len(uv), bool)
+    pred = np.full(len(uv), np.nan)
+    if min_ratio <= 0:
+        return ~keep, pred
+    while True:
+        pred = predicted_diameter(uv, diameter, keep)
+        small = keep & ~exempt & (diameter < min_ratio * pred)
+        if not small.any():
+            return ~keep, pred
+        keep &= ~small

@@ -18,6 +18,7 @@ from pipeline import config, io
 from pipeline.camera import nominal_camera
 from pipeline.detect.detector import detect
 from pipeline.detect.imageio import read_green
+from pipeline.detect.population import too_small
 from pipeline.match.identify import identify
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -73,6 +74,15 @@ def _peers(gray8, diameter_range_px):
     return [("cv2.SimpleBlobDetector", blobs, t_blob), ("cv2.fitEllipse on contours", ell, t_ell)]
 
 
+def size_ratios(det, min_ratio):
+    """Major axis of every accepted disc over the median of its 8 nearest discs' after the
+    rounds of population.too_small at `min_ratio` (the prediction the size test uses)."""
+    major = np.array([d.diameter_px / np.sqrt(d.axis_ratio) for d in det.accepted])
+    coded = np.array([d.marker_id is not None for d in det.accepted], bool)
+    _, pred = too_small(det.uv_px, major, coded, min_ratio)
+    return major / pred
+
+
 def _nearest_errors(found, truth_uv, gate=2.0):
     if not len(found):
         return np.zeros(0)
@@ -90,7 +100,8 @@ def main():
     rows, errs, incs, peers, aruco = [], [], [], {}, []
     global_index = {key: k for k, key in enumerate(zip(truth_all.images, truth_all.ids))}
     vectors, vector_rows = [], []
-    n_vis = n_found = n_wrong = 0
+    n_vis = n_found = n_wrong = n_small = 0
+    target_ratio = []
     times = []
     for path in images:
         name = path.stem
@@ -119,6 +130,11 @@ def main():
             vectors.append(d.uv_px - tr.uv_px[k])
             vector_rows.append(global_index[(name, pid)])
         found = {pid for pid in ident.ids if pid is not None}
+        ratio = size_ratios(det, cfg.targets.min_relative_diameter)
+        target_ratio += [r for r, pid in zip(ratio, ident.ids) if pid in where]
+        small = np.array([r.centre for r in det.rejected if "much smaller" in r.reason])
+        n_small += int(sum(np.hypot(*(small - p).T).min() < 1.0 for p in tr.uv_px[inc < 85])
+                       if len(small) else 0)
         vis = inc < 85
         n_vis += int(vis.sum())
         n_found += sum(pid in found for pid, v in zip(tr.ids, vis) if v)
@@ -151,7 +167,10 @@ def main():
            f"under 60 deg, {_rms(e):.4f} px over all, max {e.max():.3f} px; "
            f"time per image {np.mean(times):.2f} s (max {np.max(times):.2f} s). "
            "Targets: <= 0.025 / 0.035 px RMS, max <= 0.15 px, >= 98 % found, 0 wrong, "
-           "<= 1.5 s.", ""]
+           "<= 1.5 s. Size test against the neighbouring discs (min_relative_diameter "
+           f"{cfg.targets.min_relative_diameter:g}): every identified target's major axis is at "
+           f"least {min(target_ratio):.2f} of the median of its 8 nearest discs'; targets it "
+           f"rejected: {n_small}.", ""]
     ecc_rows, residual = [], None
     for scale in (1.0, 2.0):
         ecc_vec = eccentricity_px(block, truth_all, scale)

@@ -18,7 +18,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from bench.bench_detect import _block, _rms, _table
+from bench.bench_detect import _block, _rms, _table, size_ratios
 from pipeline import config, io
 from pipeline.adjust.eccentricity import adjust_block
 from pipeline.camera import nominal_camera
@@ -40,10 +40,16 @@ def _unguided(det, uv):
     return int((dist.min(1) < 3).sum()), int((dist.min(0) >= 3).sum())
 
 
+def _dot_mask(det, uv):
+    return np.hypot(*(det.uv_px[None] - uv[:, None]).transpose(2, 0, 1)).min(0) < 3
+
+
 def _real_rows(cfg, approx):
     rows, reasons, times = [], Counter(), []
-    totals = np.zeros(6, int)
+    totals = np.zeros(8, int)
     speck_free = dataclasses.replace(cfg.targets, min_diameter_px=SPECK_FREE_PX)
+    no_size_test = dataclasses.replace(cfg.targets, min_relative_diameter=0.0)
+    dot_ratio, false_ratio = [], []
     for name in approx.image_names():
         pick = np.array([i == name for i in approx.images])
         ids = [i for i, p in zip(approx.ids, pick) if p]
@@ -56,11 +62,17 @@ def _real_rows(cfg, approx):
         reasons.update(why for _, why in guided.missing)
         found, false = _unguided(det, uv)
         found10, false10 = _unguided(detect(green, speck_free), uv)
-        counts = [len(uv), len(guided.found), found, false, found10, false10]
+        off = detect(green, no_size_test)
+        found_off, false_off = _unguided(off, uv)
+        ratio, dot = size_ratios(off, cfg.targets.min_relative_diameter), _dot_mask(off, uv)
+        dot_ratio += list(ratio[dot])
+        false_ratio += list(ratio[~dot])
+        counts = [len(uv), len(guided.found), found, false, found_off, false_off, found10,
+                  false10]
         totals += counts
         rows.append([name, *counts, f"{times[-1]:.2f}"])
     rows.append(["all", *totals, f"{np.mean(times):.2f}"])
-    return rows, reasons, totals
+    return rows, reasons, totals, (min(dot_ratio), max(false_ratio, default=np.nan))
 
 
 def _bundle(cfg):
@@ -120,7 +132,7 @@ def main():
     cv2.setNumThreads(1)
     cfg = config.load(DATA / "config.yaml")
     approx = io.read_observations(DATA / "approximate.csv")
-    rows, reasons, totals = _real_rows(cfg, approx)
+    rows, reasons, totals, (dot_ratio, false_ratio) = _real_rows(cfg, approx)
     n_obs, kept, snooped, corrected = _bundle(cfg)
     why = "; ".join(f"{n} x {r}" for r, n in reasons.most_common()) or "none"
     out = ["## Real photographs (tests/data/camcal_dev)", "",
@@ -128,16 +140,23 @@ def main():
            "on white paper beside a wooden floor, light falling off, glare, the four corner "
            "dots inside ring marks. Guided: the data's config (PhotoModeler's marks moved by "
            "up to 2.5 px as guides). Unguided: detect() alone, a disc counts as a dot within "
-           f"3 px of a listed mark; once with the defaults, once with min_diameter_px "
+           "3 px of a listed mark; with the defaults, with the size test against the "
+           "neighbouring discs off (min_relative_diameter 0), and with min_diameter_px "
            f"{SPECK_FREE_PX:g} (specks, wood grain and print under 10 px are not targets here).",
            "", _table(["image", "listed", "guided: measured", "unguided: dots found",
-                       "false discs", f"dots found, min {SPECK_FREE_PX:g} px",
+                       "false discs", "dots found, size test off", "false discs, size test off",
+                       f"dots found, min {SPECK_FREE_PX:g} px",
                        f"false discs, min {SPECK_FREE_PX:g} px", "CPU s (detect + guide)"],
                       rows), "",
            f"Not measured: {why}. Unguided: {totals[2] / totals[0]:.1%} of the dots found, "
            f"false discs {totals[3] / totals[0]:.1%} with the defaults; "
-           f"{totals[4] / totals[0]:.1%} and {totals[5] / totals[0]:.1%} with min_diameter_px "
-           f"{SPECK_FREE_PX:g}. Targets: >= 590 of 594 measured, >= 98 % found, <= 1 % false.",
+           f"{totals[4] / totals[0]:.1%} and {totals[5] / totals[0]:.1%} without the size "
+           f"test; {totals[6] / totals[0]:.1%} and {totals[7] / totals[0]:.1%} with "
+           f"min_diameter_px {SPECK_FREE_PX:g}. Size test (population.py): a disc's major axis "
+           "against the median of its 8 nearest discs', once the discs it rejects are out: "
+           f"every dot at least {dot_ratio:.2f}, every false disc at most {false_ratio:.2f}; "
+           f"it rejects below {cfg.targets.min_relative_diameter:g}. "
+           "Targets: >= 590 of 594 measured, >= 98 % found, <= 1 % false.",
            "", _table(["bundle (perspective, c x0 y0 A1-A3 B1 B2 C1 C2, control datum)",
                        "marks in", "kept", "sigma0 px"],
                       [["every measured mark kept (data snooping off)", n_obs,

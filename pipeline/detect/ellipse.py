@@ -181,6 +181,7 @@ def fit_disc(image, centre, shape, *, valid=None, blur_px=0.7, window=1.7, max_i
     theta = None
     shape = np.asarray(shape, float)
     for _ in range(2):
+        before = (start if theta is None else theta[:2].copy(), shape)
         band_px = 2.5 + 3.0 * (blur_px if theta is None else min(theta[5], 2.0 * blur_px))
         win = _window(image, valid, start if theta is None else theta[:2], shape, window,
                       band_px)
@@ -202,7 +203,7 @@ def fit_disc(image, centre, shape, *, valid=None, blur_px=0.7, window=1.7, max_i
             return _failed(result, start, shape)
         theta, cost, jac, weights, it = result
         shape = np.array([[theta[2], theta[3]], [theta[3], theta[4]]])
-        if not banded:
+        if not banded and not _window_moved(*before, theta, shape):
             break
     dof = values.size - int(free.sum())
     if dof <= 0:
@@ -223,6 +224,17 @@ def fit_disc(image, centre, shape, *, valid=None, blur_px=0.7, window=1.7, max_i
     if np.hypot(*(fit.centre - start)) > 0.5 * semi + 1.0:
         return _replace(fit, "centre moved away from the candidate")
     return fit
+
+
+def _window_moved(start_centre, start_shape, theta, shape):
+    """True if the fit ended well away from the ellipse its window was cut for (a start from
+    a marker's prediction or a guide, some 20 % off in size or a pixel off in place): that
+    window leaves part of the edge out or lets the black square's edge in, so the fit is
+    done again in the window of its own result."""
+    semi = semi_minor(shape)
+    axes = np.linalg.eigvalsh(shape) / np.linalg.eigvalsh(start_shape)
+    return bool(np.hypot(*(theta[:2] - start_centre)) > 0.2 * semi
+                or np.any(np.abs(axes - 1.0) > 0.2))
 
 
 def _side_rms(theta, xs, ys, values, semi):

@@ -101,3 +101,28 @@ def test_window_at_the_border_is_refused():
     img, truth, shape, start = disc_case(rng, 12, 0)
     fit = fit_disc(img.data[:, : int(truth[0]) + 3], start, shape)
     assert not fit.ok and "border" in fit.reason
+
+
+def test_a_poor_start_is_fitted_again_in_its_own_window(monkeypatch):
+    """A start from a marker's prediction or a guide: 35 % too large and a pixel off. The
+    window cut for it holds the black square's edge of a 4 px disc; the fit is done again
+    in the window of its first result and ends as good as from a candidate's start."""
+    from pipeline.detect import ellipse
+
+    def errors(rng, refit=True):
+        if not refit:
+            monkeypatch.setattr(ellipse, "_window_moved", lambda *a: False)
+        out = []
+        for _ in range(30):
+            img, truth, shape, _ = disc_case(rng, 4.0, 45.0)
+            start = truth + rng.uniform(-1.0, 1.0, 2)
+            fit = fit_disc(img.data, start, shape / 1.35**2 * 1.15**2)
+            out.append(np.hypot(*(fit.centre - truth)) if fit.ok else np.inf)
+        monkeypatch.undo()
+        return np.array(out)
+
+    good = errors(np.random.default_rng(21))
+    assert np.all(good < 0.1) and np.sqrt(np.mean(good**2)) < 0.04
+    # Without the second fit the same starts leave errors about twice as large.
+    once = errors(np.random.default_rng(21), refit=False)
+    assert np.sqrt(np.mean(once[np.isfinite(once)] ** 2)) > 1.5 * np.sqrt(np.mean(good**2))

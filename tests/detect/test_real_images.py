@@ -62,11 +62,13 @@ def test_guided_bundle_sigma0(guided, cfg):
     assert result.sigma0_px <= 0.140
 
 
-def test_unguided_finds_the_dots_and_few_else(cfg, approximate):
+@pytest.mark.parametrize("change", [{"min_diameter_px": 10.0}, {}])
+def test_unguided_finds_the_dots_and_few_else(cfg, approximate, change):
     """Without guides: the dots found as discs, within 3 px of PhotoModeler's marks moved by
     up to 2.5 px; specks and wood grain under 10 px are not targets here (the README's
-    dots are 18-50 px), so min_diameter_px says so."""
-    targets = dataclasses.replace(cfg.targets, min_diameter_px=10.0)
+    dots are 18-50 px): min_diameter_px can say so, and at the defaults the size test
+    against the neighbouring discs (min_relative_diameter) tells them apart."""
+    targets = dataclasses.replace(cfg.targets, **change)
     found = false = listed = 0
     for name in approximate.image_names():
         det = detect(read_green(DATA / "images" / f"{name}.JPG"), targets)
@@ -77,3 +79,16 @@ def test_unguided_finds_the_dots_and_few_else(cfg, approximate):
         listed += len(uv)
     assert found >= 0.98 * listed
     assert false <= 0.01 * listed
+
+
+def test_without_the_size_test_specks_pass_as_discs(cfg, approximate):
+    """What the size test removes at the defaults: the specks, grain and print of these
+    images are disc-like, and pass every other test (more than 1 % false discs)."""
+    targets = dataclasses.replace(cfg.targets, min_relative_diameter=0.0)
+    false = 0
+    for name in approximate.image_names():
+        det = detect(read_green(DATA / "images" / f"{name}.JPG"), targets)
+        uv = approximate.uv_px[np.array([i == name for i in approximate.images])]
+        false += int((np.hypot(*(det.uv_px[None] - uv[:, None]).transpose(2, 0, 1))
+                      .min(0) >= 3).sum())
+    assert false > 0.01 * len(approximate)

@@ -27,6 +27,7 @@ TOL_PX = 1e-3
 MAX_ROUNDS = 4
 PLANE_TOL = 0.25  # planarity tolerance of the local target plane, in units of d
 CHUNK = 8192      # observations per vectorised call
+CHECK_ROWS = 4096  # corrections recomputed to test convergence in a large block
 DIAMETER_TOLERANCE = 0.1  # warn when the disc images say a diameter this much off the config
 
 
@@ -75,18 +76,22 @@ def enabled(targets, settings):
     return targets.eccentricity == "auto" and settings.mode == "bundle"
 
 
-def eccentricity_offsets(result, observations, diameter_m, normals=None):
+def eccentricity_offsets(result, observations, diameter_m, normals=None, rows=None):
     """Offsets of io.Observations from the geometry of an AdjustmentResult. The normals (one
-    per adjusted point, TargetNormals) come from target_normals unless given."""
+    per adjusted point, TargetNormals) come from target_normals unless given; `rows` limits
+    the work to those observations (the others are invalid, offset 0)."""
     layout, state = result.layout, result.state
-    if normals is None:
-        normals = target_normals(state.points, layout.obs_point,
-                                 state.centre[layout.obs_image], PLANE_TOL * diameter_m)
     image_index = {name: a for a, name in enumerate(layout.images)}
     point_index = {pid: p for p, pid in enumerate(layout.point_ids)}
     a = np.array([image_index.get(name, -1) for name in observations.images], int)
     p = np.array([point_index.get(pid, -1) for pid in observations.ids], int)
     known = np.flatnonzero((a >= 0) & (p >= 0))
+    if rows is not None:
+        known = np.intersect1d(known, rows)
+    if normals is None:
+        normals = target_normals(state.points, layout.obs_point,
+                                 state.centre[layout.obs_image], PLANE_TOL * diameter_m,
+                                 only=None if rows is None else p[known])
     exteriors = np.array([result.exterior(name) for name in layout.images]).reshape(-1, 6)
     offset_mm, area_mm2 = np.zeros((len(observations), 2)), np.zeros(len(observations))
     valid = np.zeros(len(observations), bool)
@@ -121,25 +126,60 @@ def corrected_observations(observations, offsets_px):
                            observations.extra)
 
 
+def _readjust(observations, reference, camera, settings, previous):
+    """The adjustment of corrected `observations`, started from the `previous` solution and
+    keeping its outlier decisions: the observations data snooping removed there stay out
+    (a correction of hundredths of a pixel does not make a gross error good), and snooping
+    runs on only to test the corrected residuals of the rest, which it usually passes at
+    the first look. The result is in terms of all of `observations` (n_input, used rows,
+    outliers: the earlier ones first)."""
+    out = set(previous.removed)
+    keep = np.array([key not in out for key in zip(observations.images, observations.ids)],
+                    bool)
+    rows = np.flatnonzero(keep)
+    result = adjust(observations.subset(keep), reference, camera, settings, initial=previous)
+    layout = dataclasses.replace(result.layout, obs_source=rows[result.layout.obs_source])
+    warnings = list(dict.fromkeys(previous.warnings + result.warnings))
+    return dataclasses.replace(result, layout=layout, n_input=len(observations),
+                               outliers=previous.outliers + result.outliers,
+                               warnings=warnings)
+
+
 def adjust_with_eccentricity(observations, reference, camera, settings, diameter_m,
                              first=None):
     """(AdjustmentResult of the corrected observations, EccentricityCorrection); `first` is
     the converged adjustment of the measured ones (computed if not given)."""
     result = adjust(observations, reference, camera, settings) if first is None else first
     applied = np.zeros((len(observations), 2))
-    rounds = 0
+    now = eccentricity_offsets(result, observations, diameter_m)
+    rounds, check = 0, None
     while True:
-        now = eccentricity_offsets(result, observations, diameter_m)
-        change = float(np.abs(now.offsets_px - applied).max()) if len(observations) else 0.0
+        rows = slice(None) if check is None else check
+        change = float(np.abs(now.offsets_px[rows] - applied[rows]).max(initial=0.0))
         if (rounds and change < TOL_PX) or rounds == MAX_ROUNDS:
             break
-        applied, corrected = now.offsets_px, now.valid
-        result = adjust(corrected_observations(observations, applied), reference, camera,
-                        settings, initial=result)
+        if check is not None:
+            now = eccentricity_offsets(result, observations, diameter_m)
+        applied, used = now.offsets_px, now
+        result = _readjust(corrected_observations(observations, applied), reference, camera,
+                           settings, result)
         rounds += 1
+        check = _check_rows(applied)
+        now = eccentricity_offsets(result, observations, diameter_m, rows=check)
     return result, EccentricityCorrection(
-        applied, corrected, now.normals.counts(), rounds, change, float(diameter_m),
-        measured_diameter_m(observations, now, diameter_m))
+        applied, used.valid, used.normals.counts(), rounds, change, float(diameter_m),
+        measured_diameter_m(observations, used, diameter_m))
+
+
+def _check_rows(offsets_px):
+    """The observations whose corrections the convergence test recomputes after a round: all
+    of a small block; of a large one the CHECK_ROWS largest corrections. A round moves the
+    geometry by a tiny relative amount, which changes each correction in proportion to its
+    size: the largest corrections change most."""
+    if len(offsets_px) <= 2 * CHECK_ROWS:
+        return None
+    size = np.hypot(*offsets_px.T)
+    return np.sort(np.argpartition(-size, CHECK_ROWS)[:CHECK_ROWS])
 
 
 def adjust_block(observations, reference, camera, settings, targets):

@@ -18,12 +18,27 @@ STAGE_ONE = ("c", "x0", "y0")
 
 
 def _start(initial):
-    """Start values as {"exteriors": {image: (6,)}, "params": {image: (10,)}}."""
+    """Start values as {"exteriors": {image: (6,)}, "params": {image: (10,)}}, and from an
+    earlier AdjustmentResult also "points": {id: (3,)} (its adjusted points, a better start
+    than points intersected with the nominal camera)."""
     if initial is None or isinstance(initial, dict):
         return initial
     images = initial.images  # an AdjustmentResult
     return {"exteriors": {n: initial.exterior(n) for n in images},
-            "params": {n: initial.camera_params(n) for n in images}}
+            "params": {n: initial.camera_params(n) for n in images},
+            "points": dict(zip(initial.point_ids, initial.points_m))}
+
+
+def _with_start_points(layout, state, start):
+    """The state with the start's points where it has them (the other points as prepared)."""
+    known = (start or {}).get("points")
+    if not known:
+        return state
+    points = state.points.copy()
+    for p, pid in enumerate(layout.point_ids):
+        if pid in known:
+            points[p] = known[pid]
+    return replace(state, points=points)
 
 
 STAGE_ONE_OBSERVATIONS = 20000  # a larger block's first stage runs on a sample of its points
@@ -110,8 +125,9 @@ def adjust(observations, reference, camera, settings, initial=None):
 
 
 def _adjust(observations, reference, camera, settings, initial):
-    layout, start, warnings = prepare(observations, reference, camera, settings,
-                                      _start(initial))
+    initial = _start(initial)
+    layout, start, warnings = prepare(observations, reference, camera, settings, initial)
+    start = _with_start_points(layout, start, initial)
 
     def solve(layout, state):
         state, lin, normals, info = levenberg_marquardt(

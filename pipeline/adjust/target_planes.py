@@ -45,9 +45,11 @@ def facing_cameras(points_m, obs_point, obs_centre_m):
     return towards / np.maximum(np.linalg.norm(towards, axis=1, keepdims=True), 1e-12)
 
 
-def target_normals(points_m, obs_point, obs_centre_m, tol_m, paired=PAIRED, voters=VOTERS):
+def target_normals(points_m, obs_point, obs_centre_m, tol_m, paired=PAIRED, voters=VOTERS,
+                   only=None):
     """TargetNormals of points (P, 3) observed from camera centres obs_centre_m (n_obs, 3),
-    obs_point (n_obs,) indexing the points; see the module docstring."""
+    obs_point (n_obs,) indexing the points; see the module docstring. `only` (indices)
+    fits the planes of those points alone (the others face the cameras, from_plane False)."""
     points = np.asarray(points_m, float)
     obs_point = np.asarray(obs_point, int)
     n = len(points)
@@ -57,16 +59,21 @@ def target_normals(points_m, obs_point, obs_centre_m, tol_m, paired=PAIRED, vote
     if k < MIN_INLIERS:
         return TargetNormals(towards, np.zeros(n, bool))
 
-    near = cKDTree(points).query(points, k + 1)[1][:, 1:]
+    targets = np.arange(n) if only is None else np.unique(np.asarray(only, int))
+    near = cKDTree(points).query(points[targets], k + 1)[1][:, 1:]
     pairs = np.array(list(combinations(range(k_pair), 2)))       # (M, 2)
     camera_rel = obs_centre_m - points[obs_point]                # (n_obs, 3)
     normal, good = towards.copy(), np.zeros(n, bool)
-    for s in range(0, n, CHUNK):  # bounded memory: CHUNK x M x k at a time
-        e = min(s + CHUNK, n)
-        seen = (obs_point >= s) & (obs_point < e)
-        normal[s:e], good[s:e] = _local_planes(points[near[s:e]] - points[s:e, None],
-                                               towards[s:e], pairs, obs_point[seen] - s,
-                                               camera_rel[seen], tol_m)
+    position = np.full(n, -1)
+    position[targets] = np.arange(len(targets))
+    obs_position = position[obs_point]
+    for s in range(0, len(targets), CHUNK):  # bounded memory: CHUNK x M x k at a time
+        e = min(s + CHUNK, len(targets))
+        t = targets[s:e]
+        seen = (obs_position >= s) & (obs_position < e)
+        normal[t], good[t] = _local_planes(points[near[s:e]] - points[t, None], towards[t],
+                                           pairs, obs_position[seen] - s, camera_rel[seen],
+                                           tol_m)
     return TargetNormals(normal, good)
 
 

@@ -10,10 +10,12 @@ from pipeline import config, io
 from pipeline.adjust.eccentricity import (
     adjust_block,
     adjust_with_eccentricity,
+    corrected_observations,
     eccentricity_offsets,
     enabled,
     with_eccentricity,
 )
+from pipeline.adjust.engine import adjust
 from pipeline.adjust.target_planes import TargetNormals, target_normals
 from pipeline.camera.eccentricity import eccentricity_object_mm, mm_to_px_offset
 from pipeline.errors import ConfigError
@@ -182,3 +184,43 @@ def test_correction_improves_rendered_centres(tmp_path):
     used = result.used
     assert used.mean() > 0.97 and rms(bias[used]) > 0.04
     assert rms(error[used] - corr.offsets_px[used]) < 0.6 * rms(error[used])
+
+
+def test_normals_of_a_subset_are_those_of_the_whole(room):
+    scene, obs = room
+    target, _, _, centres = _geometry(scene, obs)
+    whole = target_normals(scene.targets.centre_m, target, centres, 0.005)
+    only = np.arange(0, len(scene.targets.ids), 7)
+    part = target_normals(scene.targets.centre_m, target, centres, 0.005, only=only)
+    assert np.array_equal(part.from_plane[only], whole.from_plane[only])
+    assert np.allclose(part.normal[only], whole.normal[only])
+    rest = np.setdiff1d(np.arange(len(scene.targets.ids)), only)
+    assert not part.from_plane[rest].any()
+
+
+def test_the_second_adjustment_keeps_the_first_ones_outlier_decisions(room):
+    """Gross errors removed by data snooping before the correction stay removed, reported
+    once, and the corrected adjustment equals one that snoops the corrected observations
+    from scratch."""
+    scene, exact = room
+    d = 0.04
+    rng = np.random.default_rng(2)
+    measured = dataclasses.replace(exact, uv_px=exact.uv_px + _true_offsets_px(scene, exact, d)
+                                   + rng.normal(0, 0.02, exact.uv_px.shape))
+    gross = rng.choice(len(exact), 6, replace=False)
+    measured.uv_px[gross] += rng.choice([-1, 1], (6, 2)) * 3.0
+    reference, camera = _reference(scene), _camera_cfg(scene)
+    first = adjust(measured, reference, camera, SETTINGS)
+    assert len(first.outliers) >= 6
+    result, corr = adjust_with_eccentricity(measured, reference, camera, SETTINGS, d,
+                                            first=first)
+    assert result.outliers[:len(first.outliers)] == first.outliers
+    assert len(set(result.removed)) == len(result.removed)
+    assert result.n_input == len(measured) and not result.used[gross].any()
+    assert result.used.sum() == len(measured) - len(result.outliers)
+    scratch = adjust(corrected_observations(measured, corr.offsets_px), reference, camera,
+                     SETTINGS)
+    assert set(scratch.removed) == set(result.removed)
+    assert abs(scratch.sigma0_px - result.sigma0_px) < 1e-6
+    c = [r.camera_params(scene.image_names[0]) for r in (scratch, result)]
+    assert np.allclose(c[0], c[1], atol=1e-6)

@@ -5,8 +5,9 @@ disc's centre. After the bundle has converged, the offset between the two is com
 observation from the adjusted geometry (camera, orientation, adjusted point, the target's
 normal from the local plane of the adjusted points, the configured diameter) through the camera
 model (pipeline.camera.eccentricity), subtracted from the measured centres, and the block is
-adjusted again from the converged solution, until no correction changes by more than
-TOL_PX (at most MAX_ROUNDS adjustments more). Targets without a local plane (see
+adjusted again from the converged solution, keeping its outlier decisions, until no
+correction changes by more than TOL_PX (at most MAX_ROUNDS adjustments more; a large block
+tests the CHECK_ROWS largest corrections). Targets without a local plane (see
 target_planes) are left as measured: no normal, no correction. The corrections scale with
 the square of the diameter, so the detector's disc sizes (`diameter_px`) are compared with
 the images of discs of the configured one, and a mismatch is a warning.

@@ -3,10 +3,10 @@
 smoothly from one target to the next. A disc much smaller than the discs around it is a
 speck, wood grain or print, not a target.
 
-On the full-size fisheye renders every target is at least 0.63 of the median diameter of its
-8 nearest discs (near the image circle, at 85 degrees, and the far small discs beside the
-near large ones alike); on the real sheet (tests/data/camcal_dev) every false disc is at most
-0.46 of it, and every dot at least 0.91.
+The size is the major axis: foreshortening (tilt, the compression towards a fisheye's image
+circle) shortens only the minor one. The margins on both sides, the renders' far small discs
+and the real sheet's dots against its specks, are in bench/results.md (python -m bench
+detect, real).
 """
 
 import numpy as np
@@ -16,8 +16,9 @@ MIN_OTHERS = 3  # fewer discs in the image predict nothing
 
 
 def predicted_diameter(uv, diameter, keep, k=NEIGHBOURS):
-    """Median diameter of the (up to) k nearest other kept discs of each disc (NaN where the
-    image holds fewer than MIN_OTHERS other kept discs). uv (N, 2) px, diameter (N,)."""
+    """Median size of the (up to) k nearest other kept discs of each disc (NaN where the
+    image holds fewer than MIN_OTHERS other kept discs). uv (N, 2) px, diameter (N,) px,
+    any one measure of size (the detector passes the major axes)."""
     n_others = int(keep.sum()) - 1
     out = np.full(len(uv), np.nan)
     if n_others < MIN_OTHERS:

@@ -75,7 +75,13 @@ def _real_rows(cfg, approx):
     return rows, reasons, totals, (min(dot_ratio), max(false_ratio, default=np.nan))
 
 
+CORNERS = ("1001", "1002", "1003", "1004")  # the control points: the sheet's corner dots
+
+
 def _bundle(cfg):
+    """The data's bundle with every mark kept, as configured (data snooping), and with every
+    mark kept in a free network (inner constraints instead of the corner dots fixed to a
+    1 m square): (marks in, [(label, result)], eccentricity corrected)."""
     with tempfile.TemporaryDirectory() as tmp:
         detect_to_folder(dataclasses.replace(cfg, jobs=1), tmp, progress=False)
         obs = io.read_observations(Path(tmp) / "observations.csv")
@@ -83,7 +89,31 @@ def _bundle(cfg):
     no_snooping = dataclasses.replace(cfg.adjustment, outlier_rejection=False)
     kept, correction, _ = adjust_block(obs, ref, cfg.camera, no_snooping, cfg.targets)
     snooped, _, _ = adjust_block(obs, ref, cfg.camera, cfg.adjustment, cfg.targets)
-    return len(obs), kept, snooped, correction is not None
+    free, _, _ = adjust_block(obs, ref, cfg.camera,
+                              dataclasses.replace(no_snooping, datum="free"), cfg.targets)
+    return len(obs), [("every measured mark kept (data snooping off)", kept),
+                      ("as configured (data snooping at 3.29)", snooped),
+                      ("every mark kept, free network (no control datum)", free)], \
+        correction is not None
+
+
+def _corner_shape(result):
+    """(largest distance of a corner dot from the corners' best plane, longest minus shortest
+    side of their square), both mm, of the adjusted corner dots (free of the network's
+    scale, which the reference's start values set)."""
+    xyz = dict(zip(result.point_ids, result.points_m))
+    c = np.array([xyz[i] for i in CORNERS])  # (0, 1), (1, 1), (0, 0), (1, 0) on the sheet
+    rel = c - c.mean(0)
+    off_plane = np.abs(rel @ np.linalg.svd(rel)[2][2]).max()
+    sides = np.linalg.norm(c[[0, 1, 3, 2]] - c[[1, 3, 2, 0]], axis=1)
+    return 1000 * off_plane, 1000 * (sides.max() - sides.min())
+
+
+def _bundle_row(label, result, n_obs):
+    corner = np.isin(np.array(result.point_ids)[result.layout.obs_point], CORNERS)
+    error = np.hypot(*result.lin.residual_px.T)
+    return [label, n_obs, n_obs - len(result.outliers), f"{result.sigma0_px:.4f}",
+            f"{_rms(error[corner]):.3f}", f"{_rms(error[~corner]):.3f}"]
 
 
 def noisy_copy(path, rng):
@@ -133,7 +163,7 @@ def main():
     cfg = config.load(DATA / "config.yaml")
     approx = io.read_observations(DATA / "approximate.csv")
     rows, reasons, totals, (dot_ratio, false_ratio) = _real_rows(cfg, approx)
-    n_obs, kept, snooped, corrected = _bundle(cfg)
+    n_obs, bundles, corrected = _bundle(cfg)
     why = "; ".join(f"{n} x {r}" for r, n in reasons.most_common()) or "none"
     out = ["## Real photographs (tests/data/camcal_dev)", "",
            "Six JPEGs (2272 x 1704 px, quality ~50) of a PhotoModeler sheet: black dots 18-50 px "
@@ -157,18 +187,19 @@ def main():
            f"every dot at least {dot_ratio:.2f}, every false disc at most {false_ratio:.2f}; "
            f"it rejects below {cfg.targets.min_relative_diameter:g}. "
            "Targets: >= 590 of 594 measured, >= 98 % found, <= 1 % false.",
-           "", _table(["bundle (perspective, c x0 y0 A1-A3 B1 B2 C1 C2, control datum)",
-                       "marks in", "kept", "sigma0 px"],
-                      [["every measured mark kept (data snooping off)", n_obs,
-                        n_obs - len(kept.outliers), f"{kept.sigma0_px:.4f}"],
-                       ["as configured (data snooping at 3.29)", n_obs,
-                        n_obs - len(snooped.outliers), f"{snooped.sigma0_px:.4f}"]]), "",
+           "", _table(["bundle (perspective, c x0 y0 A1-A3 B1 B2 C1 C2)", "marks in", "kept",
+                       "sigma0 px", "corner dots residual RMS px", "other dots residual RMS px"],
+                      [_bundle_row(label, r, n_obs) for label, r in bundles]), "",
            f"Eccentricity correction (targets.eccentricity): {'on' if corrected else 'off'}, "
            "as a run does it. "
            "PhotoModeler's own marks give sigma0 0.1479 px in this bundle (README of the data); "
            "a measurement that echoed the guides about 1.3 px. Target: <= 0.140 px, goal 0.130. "
-           "The control datum (the corner dots fixed to a 1 m square) carries much of it: "
-           "snooping removes corner observations first."]
+           "The control datum (the corner dots fixed to a flat 1 m square) carries much of it: "
+           "snooping removes corner observations first, and in a free network the corner dots "
+           "fit like the others: the sheet is not the exact flat square the reference says, "
+           "which no measurement of the dots can change (free network: the corner dots lie "
+           "up to {:.1f} mm off their common plane, and the square's longest side is {:.1f} mm "
+           "longer than its shortest).".format(*_corner_shape(bundles[2][1]))]
     block, path, speed = _speed_rows()
     out += ["", f"Time per 4500 x 3000 image ({block.relative_to(ROOT)}/images/{path.name}), "
             "CPU s of detect() on one core (median of 3); identified discs against the truth:",

@@ -3,7 +3,10 @@
 One adjustment per (adjustment, model, parameter set); a failure is a row marked not
 converged, never an abort. All of them see the same observations: data snooping is off here
 (a deficient model would otherwise discard the very residuals that show its deficiency);
-gross errors are removed beforehand by the run's own adjustment (`without_outliers`).
+gross errors are removed beforehand by the run's own adjustment (`without_outliers`), and
+with `targets.eccentricity: auto` they see its eccentricity-corrected observations: the
+corrections come from the geometry of the configured adjustment, the best at hand, rather than
+from each deficient model's own.
 Central perspective sees only points under 90 degrees: its
 observations are filtered by the incidence angles of a fisheye bundle of the same block.
 """

@@ -182,8 +182,8 @@ def _run(cfg, out_dir, force, summary, compare):
     comparison_rows = comparison_results = None
     diff_maps = []
     if compare:
-        outcome = write_comparison(cfg, without_outliers(obs, results), reference, out_dir,
-                                   adjust_results)
+        outcome = write_comparison(cfg, without_outliers(adjusted_obs, results), reference,
+                                   out_dir, adjust_results)
         comparison_rows = outcome.rows
         comparison_results = {m: r for (a, m, p), r in outcome.results.items()
                               if a == "bundle" and p == "+A"}

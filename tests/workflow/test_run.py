@@ -82,6 +82,16 @@ def test_comparison_and_report_carry_projection_differences(sample_run):
     assert "Projection uncertainty" in text and "Projection difference" in text
 
 
+def test_comparison_sees_the_runs_corrected_observations(sample_run):
+    """The comparison's bundle of the configured model and parameters is the run's own
+    adjustment: the same observations, eccentricity-corrected, less the same outliers."""
+    out = sample_run[0]
+    results = json.loads((out / "results.json").read_text(encoding="utf-8"))
+    assert results["eccentricity"]["n"] > 0
+    same = sigma0(comparison(out), "bundle", "equisolid", "+C")
+    assert abs(same - results["sigma0_px"]) < 1e-4 * results["sigma0_px"]
+
+
 def test_paper_pattern_of_the_model_comparison(sample_run):
     rows = comparison(sample_run[0])
     assert len(rows) == 3 * 5 * 4

@@ -12,6 +12,7 @@ adjusted again. Against the truth:
 """
 
 import dataclasses
+import time
 
 import numpy as np
 
@@ -99,6 +100,50 @@ def _table(header, rows):
     return "\n".join(lines + ["| " + " | ".join(str(c) for c in r) + " |" for r in rows])
 
 
+def cost_rows():
+    """CPU s of the 60-image hall block (tests.blocks.hall_block, the large block of
+    bench_adjust) adjusted in-process with data snooping, with the correction off and auto,
+    and of the correction's parts: (rows, CPU s of the corrected re-adjustment)."""
+    from threadpoolctl import threadpool_limits
+
+    from pipeline.adjust import eccentricity
+    from tests.blocks import hall_block
+
+    hall = hall_block(np.random.default_rng(0))
+    settings = config.AdjustmentConfig()
+    spent = {"adjust": [], "offsets": []}
+
+    def timed(name, fn):
+        def run(*args, **kwargs):
+            start = time.process_time()
+            out = fn(*args, **kwargs)
+            spent[name].append(time.process_time() - start)
+            return out
+        return run
+
+    rows = []
+    with threadpool_limits(limits=1, user_api="blas"):
+        for mode in ("off", "auto"):
+            patched = (eccentricity.adjust, eccentricity.eccentricity_offsets)
+            eccentricity.adjust = timed("adjust", patched[0])
+            eccentricity.eccentricity_offsets = timed("offsets", patched[1])
+            start = time.process_time()
+            try:
+                result, corr, _ = eccentricity.adjust_block(
+                    hall.observations, hall.reference, hall.camera, settings,
+                    config.TargetsConfig(eccentricity=mode))
+            finally:
+                eccentricity.adjust, eccentricity.eccentricity_offsets = patched
+            total = time.process_time() - start
+            rows.append([mode, f"{total:.1f}", " + ".join(f"{t:.1f}" for t in spent["adjust"]),
+                         " + ".join(f"{t:.1f}" for t in spent["offsets"]) or "-",
+                         len(result.outliers), f"{result.sigma0_px:.6f}",
+                         f"{corr.to_json()['rms_px']:.5f}" if corr else "-",
+                         corr.rounds if corr else "-"])
+            spent = {"adjust": [], "offsets": []}
+    return rows
+
+
 def main():
     rows = [evaluate(d) for d in DIAMETERS_M]
     table = _table(
@@ -128,4 +173,11 @@ def main():
         "cameras shows what that fallback would leave: no better than none, so targets off "
         "any local plane stay uncorrected.", "",
         table, "",
-        f"Target: bias after at most 0.01 px RMS at every size: worst {worst:.5f} px.", ""])
+        f"Target: bias after at most 0.01 px RMS at every size: worst {worst:.5f} px.", "",
+        "Cost on the 60-image hall block of bench_adjust (25,000 points, 90,000 observations, "
+        "0.1 px noise, small discs: corrections of a few thousandths of a pixel), in-process, "
+        "data snooping on, one BLAS thread. The corrected adjustment starts from the first "
+        "one's solution and keeps its outlier decisions (snooping only tests the corrected "
+        "residuals); the convergence test recomputes the 4,096 largest corrections:", "",
+        _table(["eccentricity", "CPU s in all", "adjustments CPU s", "corrections CPU s",
+                "outliers", "sigma0 px", "corrections RMS px", "rounds"], cost_rows()), ""])

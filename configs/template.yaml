@@ -18,7 +18,7 @@ targets:
   guide_gate_px: 5.0  # search radius around input.approximate positions [px]
   min_diameter_px: 3.0  # smallest disc image measured [px]
   max_diameter_px: 120.0  # largest disc image measured [px]
-  min_relative_diameter: 0.4  # smallest uncoded disc image relative to the median of its 8 nearest discs (one disc size: specks and print are smaller); 0: off
+  min_relative_diameter: 0.5  # smallest uncoded disc image (major axis) relative to the median of its 8 nearest discs (one disc size: specks and print are smaller); 0: off
   min_axis_ratio: 0.12  # minor / major axis of the disc image (strong compression near the image circle)
   threshold_ratio: 1.3  # candidate pixels exceed this x their local mean (bright; dark dots: below the mean / this)
   min_contrast: 0.25  # disc-to-surround contrast relative to the brighter of the two

@@ -62,33 +62,51 @@ def test_guided_bundle_sigma0(guided, cfg):
     assert result.sigma0_px <= 0.140
 
 
+def _detect_all(targets, approximate):
+    """[(Detections, listed marks (n, 2))] of every image, unguided."""
+    out = []
+    for name in approximate.image_names():
+        det = detect(read_green(DATA / "images" / f"{name}.JPG"), targets)
+        out.append((det, approximate.uv_px[np.array([i == name for i in approximate.images])]))
+    return out
+
+
+@pytest.fixture(scope="module")
+def unguided(cfg, approximate):
+    return _detect_all(cfg.targets, approximate)
+
+
+def _far(uv, marks):
+    """Mask of the points uv (n, 2) more than 3 px from every listed mark."""
+    if not len(uv):
+        return np.zeros(0, bool)
+    return np.hypot(*(uv[None] - marks[:, None]).transpose(2, 0, 1)).min(0) >= 3
+
+
 @pytest.mark.parametrize("change", [{"min_diameter_px": 10.0}, {}])
-def test_unguided_finds_the_dots_and_few_else(cfg, approximate, change):
+def test_unguided_finds_the_dots_and_few_else(cfg, approximate, unguided, change):
     """Without guides: the dots found as discs, within 3 px of PhotoModeler's marks moved by
     up to 2.5 px; specks and wood grain under 10 px are not targets here (the README's
     dots are 18-50 px): min_diameter_px can say so, and at the defaults the size test
     against the neighbouring discs (min_relative_diameter) tells them apart."""
-    targets = dataclasses.replace(cfg.targets, **change)
+    detections = (_detect_all(dataclasses.replace(cfg.targets, **change), approximate)
+                  if change else unguided)
     found = false = listed = 0
-    for name in approximate.image_names():
-        det = detect(read_green(DATA / "images" / f"{name}.JPG"), targets)
-        uv = approximate.uv_px[np.array([i == name for i in approximate.images])]
-        dist = np.hypot(*(det.uv_px[None] - uv[:, None]).transpose(2, 0, 1))
-        found += int((dist.min(1) < 3).sum())
-        false += int((dist.min(0) >= 3).sum())
+    for det, uv in detections:
+        found += int((~_far(uv, det.uv_px)).sum())
+        false += int(_far(det.uv_px, uv).sum())
         listed += len(uv)
     assert found >= 0.98 * listed
     assert false <= 0.01 * listed
 
 
-def test_without_the_size_test_specks_pass_as_discs(cfg, approximate):
-    """What the size test removes at the defaults: the specks, grain and print of these
-    images are disc-like, and pass every other test (more than 1 % false discs)."""
-    targets = dataclasses.replace(cfg.targets, min_relative_diameter=0.0)
-    false = 0
-    for name in approximate.image_names():
-        det = detect(read_green(DATA / "images" / f"{name}.JPG"), targets)
-        uv = approximate.uv_px[np.array([i == name for i in approximate.images])]
-        false += int((np.hypot(*(det.uv_px[None] - uv[:, None]).transpose(2, 0, 1))
-                      .min(0) >= 3).sum())
-    assert false > 0.01 * len(approximate)
+def test_the_size_test_takes_out_specks_not_dots(unguided, approximate):
+    """What the size test rejects at the defaults would otherwise pass every test of a disc
+    (it runs last): more than 1 % false discs, and never a listed dot."""
+    specks = dots = 0
+    for det, uv in unguided:
+        small = np.array([r.centre for r in det.rejected if "much smaller" in r.reason])
+        far = _far(small.reshape(-1, 2), uv)
+        specks += int(far.sum())
+        dots += int((~far).sum())
+    assert specks > 0.01 * len(approximate) and dots == 0

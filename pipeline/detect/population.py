@@ -10,6 +10,7 @@ detect, real).
 """
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 NEIGHBOURS = 8  # the discs whose median diameter predicts a disc's size
 MIN_OTHERS = 3  # fewer discs in the image predict nothing
@@ -24,11 +25,12 @@ def predicted_diameter(uv, diameter, keep, k=NEIGHBOURS):
     if n_others < MIN_OTHERS:
         return out
     k = min(k, n_others)
-    dist = np.hypot(*(uv[:, None] - uv[None]).transpose(2, 0, 1))
-    dist[:, ~keep] = np.inf
-    np.fill_diagonal(dist, np.inf)
-    near = np.argpartition(dist, k - 1, axis=1)[:, :k]
-    return np.median(diameter[near], axis=1)
+    kept = np.flatnonzero(keep)
+    near = kept[cKDTree(uv[kept]).query(uv, k + 1)[1]]          # (N, k + 1), self included
+    # A kept disc finds itself among its k + 1 nearest: drop it; the others drop the last.
+    own = near == np.arange(len(uv))[:, None]
+    own[~own.any(1), -1] = True
+    return np.median(diameter[near[~own].reshape(len(uv), k)], axis=1)
 
 
 def too_small(uv, diameter, exempt, min_ratio):

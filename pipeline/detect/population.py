@@ -10,7 +10,6 @@ detect, real).
 """
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 NEIGHBOURS = 8  # the discs whose median diameter predicts a disc's size
 MIN_OTHERS = 3  # fewer discs in the image predict nothing
@@ -25,6 +24,8 @@ def predicted_diameter(uv, diameter, keep, k=NEIGHBOURS):
     if n_others < MIN_OTHERS:
         return out
     k = min(k, n_others)
+    from scipy.spatial import cKDTree  # here, as in target_planes: a costly import
+
     kept = np.flatnonzero(keep)
     near = kept[cKDTree(uv[kept]).query(uv, k + 1)[1]]          # (N, k + 1), self included
     # A kept disc finds itself among its k + 1 nearest: drop it; the others drop the last.

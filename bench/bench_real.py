@@ -18,7 +18,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from bench.bench_detect import _block, _rms, _table
+from bench.bench_detect import _block, _rms, _table, size_ratios
 from pipeline import config, io
 from pipeline.adjust.eccentricity import adjust_block
 from pipeline.camera import nominal_camera
@@ -40,10 +40,16 @@ def _unguided(det, uv):
     return int((dist.min(1) < 3).sum()), int((dist.min(0) >= 3).sum())
 
 
+def _dot_mask(det, uv):
+    return np.hypot(*(det.uv_px[None] - uv[:, None]).transpose(2, 0, 1)).min(0) < 3
+
+
 def _real_rows(cfg, approx):
     rows, reasons, times = [], Counter(), []
-    totals = np.zeros(6, int)
+    totals = np.zeros(8, int)
     speck_free = dataclasses.replace(cfg.targets, min_diameter_px=SPECK_FREE_PX)
+    no_size_test = dataclasses.replace(cfg.targets, min_relative_diameter=0.0)
+    dot_ratio, false_ratio = [], []
     for name in approx.image_names():
         pick = np.array([i == name for i in approx.images])
         ids = [i for i, p in zip(approx.ids, pick) if p]
@@ -56,14 +62,26 @@ def _real_rows(cfg, approx):
         reasons.update(why for _, why in guided.missing)
         found, false = _unguided(det, uv)
         found10, false10 = _unguided(detect(green, speck_free), uv)
-        counts = [len(uv), len(guided.found), found, false, found10, false10]
+        off = detect(green, no_size_test)
+        found_off, false_off = _unguided(off, uv)
+        ratio, dot = size_ratios(off, cfg.targets.min_relative_diameter), _dot_mask(off, uv)
+        dot_ratio += list(ratio[dot])
+        false_ratio += list(ratio[~dot])
+        counts = [len(uv), len(guided.found), found, false, found_off, false_off, found10,
+                  false10]
         totals += counts
         rows.append([name, *counts, f"{times[-1]:.2f}"])
     rows.append(["all", *totals, f"{np.mean(times):.2f}"])
-    return rows, reasons, totals
+    return rows, reasons, totals, (min(dot_ratio), max(false_ratio, default=np.nan))
+
+
+CORNERS = ("1001", "1002", "1003", "1004")  # the control points: the sheet's corner dots
 
 
 def _bundle(cfg):
+    """The data's bundle with every mark kept, as configured (data snooping), and with every
+    mark kept in a free network (inner constraints instead of the corner dots fixed to a
+    1 m square): (marks in, [(label, result)], eccentricity corrected)."""
     with tempfile.TemporaryDirectory() as tmp:
         detect_to_folder(dataclasses.replace(cfg, jobs=1), tmp, progress=False)
         obs = io.read_observations(Path(tmp) / "observations.csv")
@@ -71,7 +89,31 @@ def _bundle(cfg):
     no_snooping = dataclasses.replace(cfg.adjustment, outlier_rejection=False)
     kept, correction, _ = adjust_block(obs, ref, cfg.camera, no_snooping, cfg.targets)
     snooped, _, _ = adjust_block(obs, ref, cfg.camera, cfg.adjustment, cfg.targets)
-    return len(obs), kept, snooped, correction is not None
+    free, _, _ = adjust_block(obs, ref, cfg.camera,
+                              dataclasses.replace(no_snooping, datum="free"), cfg.targets)
+    return len(obs), [("every measured mark kept (data snooping off)", kept),
+                      ("as configured (data snooping at 3.29)", snooped),
+                      ("every mark kept, free network (no control datum)", free)], \
+        correction is not None
+
+
+def _corner_shape(result):
+    """(largest distance of a corner dot from the corners' best plane, longest minus shortest
+    side of their square), both mm, of the adjusted corner dots (free of the network's
+    scale, which the reference's start values set)."""
+    xyz = dict(zip(result.point_ids, result.points_m))
+    c = np.array([xyz[i] for i in CORNERS])  # (0, 1), (1, 1), (0, 0), (1, 0) on the sheet
+    rel = c - c.mean(0)
+    off_plane = np.abs(rel @ np.linalg.svd(rel)[2][2]).max()
+    sides = np.linalg.norm(c[[0, 1, 3, 2]] - c[[1, 3, 2, 0]], axis=1)
+    return 1000 * off_plane, 1000 * (sides.max() - sides.min())
+
+
+def _bundle_row(label, result, n_obs):
+    corner = np.isin(np.array(result.point_ids)[result.layout.obs_point], CORNERS)
+    error = np.hypot(*result.lin.residual_px.T)
+    return [label, n_obs, n_obs - len(result.outliers), f"{result.sigma0_px:.4f}",
+            f"{_rms(error[corner]):.3f}", f"{_rms(error[~corner]):.3f}"]
 
 
 def noisy_copy(path, rng):
@@ -120,36 +162,44 @@ def main():
     cv2.setNumThreads(1)
     cfg = config.load(DATA / "config.yaml")
     approx = io.read_observations(DATA / "approximate.csv")
-    rows, reasons, totals = _real_rows(cfg, approx)
-    n_obs, kept, snooped, corrected = _bundle(cfg)
+    rows, reasons, totals, (dot_ratio, false_ratio) = _real_rows(cfg, approx)
+    n_obs, bundles, corrected = _bundle(cfg)
     why = "; ".join(f"{n} x {r}" for r, n in reasons.most_common()) or "none"
     out = ["## Real photographs (tests/data/camcal_dev)", "",
            "Six JPEGs (2272 x 1704 px, quality ~50) of a PhotoModeler sheet: black dots 18-50 px "
            "on white paper beside a wooden floor, light falling off, glare, the four corner "
            "dots inside ring marks. Guided: the data's config (PhotoModeler's marks moved by "
            "up to 2.5 px as guides). Unguided: detect() alone, a disc counts as a dot within "
-           f"3 px of a listed mark; once with the defaults, once with min_diameter_px "
+           "3 px of a listed mark; with the defaults, with the size test against the "
+           "neighbouring discs off (min_relative_diameter 0), and with min_diameter_px "
            f"{SPECK_FREE_PX:g} (specks, wood grain and print under 10 px are not targets here).",
            "", _table(["image", "listed", "guided: measured", "unguided: dots found",
-                       "false discs", f"dots found, min {SPECK_FREE_PX:g} px",
+                       "false discs", "dots found, size test off", "false discs, size test off",
+                       f"dots found, min {SPECK_FREE_PX:g} px",
                        f"false discs, min {SPECK_FREE_PX:g} px", "CPU s (detect + guide)"],
                       rows), "",
            f"Not measured: {why}. Unguided: {totals[2] / totals[0]:.1%} of the dots found, "
            f"false discs {totals[3] / totals[0]:.1%} with the defaults; "
-           f"{totals[4] / totals[0]:.1%} and {totals[5] / totals[0]:.1%} with min_diameter_px "
-           f"{SPECK_FREE_PX:g}. Targets: >= 590 of 594 measured, >= 98 % found, <= 1 % false.",
-           "", _table(["bundle (perspective, c x0 y0 A1-A3 B1 B2 C1 C2, control datum)",
-                       "marks in", "kept", "sigma0 px"],
-                      [["every measured mark kept (data snooping off)", n_obs,
-                        n_obs - len(kept.outliers), f"{kept.sigma0_px:.4f}"],
-                       ["as configured (data snooping at 3.29)", n_obs,
-                        n_obs - len(snooped.outliers), f"{snooped.sigma0_px:.4f}"]]), "",
+           f"{totals[4] / totals[0]:.1%} and {totals[5] / totals[0]:.1%} without the size "
+           f"test; {totals[6] / totals[0]:.1%} and {totals[7] / totals[0]:.1%} with "
+           f"min_diameter_px {SPECK_FREE_PX:g}. Size test (population.py): a disc's major axis "
+           "against the median of its 8 nearest discs', once the discs it rejects are out: "
+           f"every dot at least {dot_ratio:.2f}, every false disc at most {false_ratio:.2f}; "
+           f"it rejects below {cfg.targets.min_relative_diameter:g}. "
+           "Targets: >= 590 of 594 measured, >= 98 % found, <= 1 % false.",
+           "", _table(["bundle (perspective, c x0 y0 A1-A3 B1 B2 C1 C2)", "marks in", "kept",
+                       "sigma0 px", "corner dots residual RMS px", "other dots residual RMS px"],
+                      [_bundle_row(label, r, n_obs) for label, r in bundles]), "",
            f"Eccentricity correction (targets.eccentricity): {'on' if corrected else 'off'}, "
            "as a run does it. "
            "PhotoModeler's own marks give sigma0 0.1479 px in this bundle (README of the data); "
            "a measurement that echoed the guides about 1.3 px. Target: <= 0.140 px, goal 0.130. "
-           "The control datum (the corner dots fixed to a 1 m square) carries much of it: "
-           "snooping removes corner observations first."]
+           "The control datum (the corner dots fixed to a flat 1 m square) carries much of it: "
+           "snooping removes corner observations first, and in a free network the corner dots "
+           "fit like the others: the sheet is not the exact flat square the reference says, "
+           "which no measurement of the dots can change (free network: the corner dots lie "
+           "up to {:.1f} mm off their common plane, and the square's longest side is {:.1f} mm "
+           "longer than its shortest).".format(*_corner_shape(bundles[2][1]))]
     block, path, speed = _speed_rows()
     out += ["", f"Time per 4500 x 3000 image ({block.relative_to(ROOT)}/images/{path.name}), "
             "CPU s of detect() on one core (median of 3); identified discs against the truth:",

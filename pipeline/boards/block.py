@@ -130,10 +130,13 @@ def adjust_on_boards(observations, layout, camera_cfg, settings, unidentified=No
     settings = _settings(settings)
     start = board_start(observations, layout, camera_cfg, rng=rng)
     bend = _flexed(layout, settings)
+    dots = unidentified is not None and len(unidentified) > 0
+    # With dots to name, the first bundle has a board's coded targets alone (a dozen on a
+    # sheet): too few for its flex (std of mm), which then crawls; the boards bend after.
     result = adjust(observations, start.reference, camera_cfg, settings, boards=start.rigid,
-                    flex=bend)
+                    flex=None if dots else bend)
     poses, named = _poses(result, layout, start), None
-    if unidentified is not None and len(unidentified):
+    if dots:
         rms = float(np.sqrt(np.mean(np.sum(result.residuals_px**2, axis=1))))
         gate = match_gate * max(rms, RMS_FLOOR_PX)
         known = set(zip(observations.images, observations.ids))
@@ -148,6 +151,11 @@ def adjust_on_boards(observations, layout, camera_cfg, settings, unidentified=No
             result = adjust(observations, reference, camera_cfg, settings, initial=result,
                             boards=rigid_of(layout, poses, start.datum), flex=bend)
             poses = _poses(result, layout, start)
+    if bend is not None and result.layout.flex is None:  # no dot named: bend them now
+        result = adjust(observations, start_values(result, layout, poses, start.datum),
+                        camera_cfg, settings, initial=result,
+                        boards=rigid_of(layout, poses, start.datum), flex=bend)
+        poses = _poses(result, layout, start)
     correction, adjusted = None, observations
     if targets is not None and eccentricity.enabled(targets, settings):
         reference = start_values(result, layout, poses, start.datum)

@@ -123,3 +123,26 @@ def test_board_run_reports_the_flex_with_its_std():
     plain = adjust_on_boards(bb.block.observations, bb.layout, camera, AdjustmentConfig())
     assert not any("flex_m" in b for b in plain.results.to_json()["boards"]["boards"].values())
     assert "board flex" not in _summary(plain.results)
+
+
+def test_sheets_with_uncoded_dots_bend_after_the_dots_are_named():
+    from tests.board_blocks import split_coded
+
+    bb = board_block(np.random.default_rng(7), noise_px=0.1, flex_m=FLEX_M)
+    coded, unidentified, truth_ids = split_coded(bb.block.observations)
+    camera = dataclasses.replace(bb.block.camera, c_mm=bb.block.camera.c_mm * 1.2)
+    out = adjust_on_boards(coded, bb.layout, camera, AdjustmentConfig(board_flex="paraboloid"),
+                           unidentified)
+    data = out.results.to_json()
+    # Named through the flat first bundle: predicted from the flat layouts.
+    obs, n_coded = out.observations, len(coded)
+    truth = {(i, tuple(uv)): p for i, uv, p in zip(unidentified.images,
+                                                   map(tuple, unidentified.uv_px), truth_ids)}
+    named = list(zip(obs.images[n_coded:], map(tuple, obs.uv_px[n_coded:]), obs.ids[n_coded:]))
+    assert not [p for i, uv, p in named if truth[(i, uv)] != p]  # no wrong id
+    assert len(named) >= 0.98 * len(unidentified)
+    assert 0.09 < data["sigma0_px"] < 0.11
+    for k, name in enumerate(bb.layout.names):
+        bend = data["boards"]["boards"][name]["flex_m"]
+        for i, term in enumerate(flex.TERMS):
+            assert abs(bend[term]["value"] - FLEX_M[k, i]) < 3 * bend[term]["std"], (name, term)

@@ -75,8 +75,14 @@ def linearise(layout, state):
 
 
 def matvec(a, b):
-    """a (n, i, j) times b (n, j) or (n, j, m), batched (matmul: much faster than einsum)."""
-    return (a @ b[..., None])[..., 0] if b.ndim == 2 else a @ b
+    """a (n, i, j) times b (n, j) or (n, j, m), batched. For a vector, a sum of j whole-array
+    products (a batched matmul costs ~150 ns per item in overhead, 5 x the arithmetic)."""
+    if b.ndim > 2:
+        return a @ b
+    out = a[:, :, 0] * b[:, None, 0]
+    for j in range(1, a.shape[2]):
+        out += a[:, :, j] * b[:, None, j]
+    return out
 
 
 def scatter_points(values, layout):
@@ -146,8 +152,15 @@ class Normals:
     def check_points_determined(self):
         """ConvergenceError for points whose rays are (nearly) parallel: a singular block."""
         layout = self.layout
-        values = np.linalg.eigvalsh(self.npp[layout.point_free])
-        weak = values[:, 0] <= 1e-12 * values[:, 2]
+        npp = self.npp[layout.point_free]
+        # Only a block with det <= 1e-12 trace^3 can have l_min <= 1e-12 l_max (l_min >= det /
+        # l_max^2 >= det / trace^2): the eigenvalues of the rest are not needed.
+        trace = np.einsum("pii->p", npp)
+        suspect = np.flatnonzero(np.linalg.det(npp) <= 1e-12 * trace**3)
+        weak = np.zeros(len(npp), bool)
+        if len(suspect):
+            values = np.linalg.eigvalsh(npp[suspect])
+            weak[suspect] = values[:, 0] <= 1e-12 * values[:, 2]
         if weak.any():
             ids = [layout.point_ids[p] for p in np.flatnonzero(layout.point_free)[weak]]
             raise ConvergenceError(f"points {', '.join(ids[:5])}{' ...' if len(ids) > 5 else ''} "

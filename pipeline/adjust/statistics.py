@@ -13,7 +13,7 @@ import numpy as np
 
 from pipeline.adjust.datum import constraint_rhs, null_space, s_transform
 from pipeline.adjust.factor import equilibrated
-from pipeline.adjust.normal import scatter_points
+from pipeline.adjust.normal import matvec, scatter_points
 from pipeline.adjust.pairs import pair_products
 from pipeline.errors import ConvergenceError
 from pipeline.orient.geometry import similarity_transform
@@ -80,17 +80,22 @@ def _point_blocks(layout, reduced, m):
 
 
 def _residual_cofactors(layout, lin, m, qrp, qpp):
+    """1 - diag(A Q A^T) per observation (N, 2): only the diagonal of each 2 x 2 block, as
+    row-by-row dot products (whole-array sums, not batched matmuls of tiny matrices)."""
     jr, jp = lin.jr, lin.jp
-    jp_t = np.swapaxes(jp, 1, 2)
-    aqa = np.empty((len(jr), 2, 2))
-    for a in range(layout.n_images):
+    diag = np.empty((len(jr), 2))
+    for a in range(layout.n_images):  # J_a M_aa J_a^T: one matrix product per image
         s, e = layout.starts[a], layout.starts[a + 1]
         m_aa = m[np.ix_(layout.cols[a], layout.cols[a])]
-        aqa[s:e] = (jr[s:e] @ m_aa) @ np.swapaxes(jr[s:e], 1, 2)
-    cross = jr @ (qrp @ jp_t)
-    aqa += cross + np.swapaxes(cross, 1, 2)
-    aqa += jp @ (qpp[layout.obs_point] @ jp_t)
-    return 1.0 - np.einsum("nii->ni", aqa)
+        rows = jr[s:e].reshape(-1, jr.shape[2])
+        diag[s:e] = np.einsum("ij,ij->i", rows @ m_aa, rows).reshape(-1, 2)
+    # 2 J_r Q_rp J_p^T + J_p Q_pp J_p^T, diagonal: (J_r Q_rp + J_p Q_pp / 2) . J_p, twice
+    u = matvec(np.swapaxes(qrp, 1, 2), jr[:, 0]), matvec(np.swapaxes(qrp, 1, 2), jr[:, 1])
+    qpp_obs = qpp[layout.obs_point]
+    for r in range(2):
+        half = 0.5 * matvec(qpp_obs, jp[:, r])
+        diag[:, r] += 2.0 * ((u[r] + half) * jp[:, r]).sum(1)
+    return 1.0 - diag
 
 
 def covariance(layout, state, lin, normals):

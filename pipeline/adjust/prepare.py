@@ -49,20 +49,21 @@ def _check_observations(obs, settings):
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         raise InputError(f"image {obs.images[i]}: point {obs.ids[i]} has non-finite u, v")
-    pairs = list(zip(obs.images, obs.ids))
-    if len(set(pairs)) != len(pairs):
-        seen, dup = set(), None
-        for pair in pairs:
-            if pair in seen:
-                dup = pair
-                break
-            seen.add(pair)
-        raise InputError(f"image {dup[0]}: point {dup[1]} is observed twice; keep one")
     sigma = np.where(np.isfinite(obs.sigma_px), obs.sigma_px, settings.sigma_px)
     if (sigma <= 0).any():
         i = int(np.flatnonzero((sigma <= 0).any(1))[0])
         raise InputError(f"image {obs.images[i]}: point {obs.ids[i]} has su, sv <= 0")
     return sigma
+
+
+def _check_duplicates(obs, key):
+    """InputError naming the first observation (in input order) of an (image, point) pair
+    seen before; key (N,) is an integer code of the pair."""
+    order = np.argsort(key, kind="stable")
+    again = order[1:][key[order][1:] == key[order][:-1]]
+    if len(again):
+        i = int(again.min())
+        raise InputError(f"image {obs.images[i]}: point {obs.ids[i]} is observed twice; keep one")
 
 
 def _off_sensor(obs, camera_cfg):
@@ -135,11 +136,12 @@ def prepare(observations, reference, camera_cfg, settings, initial=None, rng=Non
     obs = observations
     # Names as integer codes once; everything below is array work.
     img_code = _codes(obs.images, {n: a for a, n in enumerate(names)})
-    ref_code = _codes(obs.ids, reference.index())
     id_index = {}
     pid_code = np.fromiter((id_index.setdefault(i, len(id_index)) for i in obs.ids), np.int64,
                            len(obs))
     all_ids = list(id_index)
+    _check_duplicates(obs, img_code * len(all_ids) + pid_code)
+    ref_code = _codes(all_ids, reference.index())[pid_code]  # one look-up per point
     point_ref = np.full(len(all_ids), -1)
     point_ref[pid_code] = ref_code
     ref_roles = np.array(reference.roles, dtype=object)

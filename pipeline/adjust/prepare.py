@@ -19,7 +19,8 @@ from pipeline.camera import (
     rotation_matrix,
 )
 from pipeline.errors import InputError
-from pipeline.orient.resection import forward_intersection, robust_resection
+from pipeline.orient.resect_many import resect_many
+from pipeline.orient.resection import forward_intersection
 
 log = logging.getLogger(__name__)
 START_THRESHOLD = 0.05  # RANSAC gate of the start resections, of the sensor diagonal
@@ -109,15 +110,20 @@ def _start_exteriors(uv, img_code, ref_code, usable, reference, names, camera, i
     rows = np.flatnonzero(usable & (ref_code >= 0))
     rows = rows[np.argsort(img_code[rows], kind="stable")]  # grouped by image, input order
     bounds = np.searchsorted(img_code[rows], np.arange(len(names) + 1))
+    given = [initial is not None and name in initial for name in names]
+    # the images without given start values, resected together (resect_many.py)
+    todo = [a for a, g in enumerate(given) if not g]
+    mine = np.concatenate([rows[bounds[a]:bounds[a + 1]] for a in todo] + [[]]).astype(int)
+    sizes = np.array([bounds[a + 1] - bounds[a] for a in todo], int)
+    found = dict(zip(todo, resect_many(uv[mine], reference.xyz_m[ref_code[mine]],
+                                       np.concatenate([[0], np.cumsum(sizes)]), camera, rng,
+                                       gate, START_REFINE_POINTS, START_REFINE_TOL)))
     exteriors = {}
     for a, name in enumerate(names):
-        if initial is not None and name in initial:
+        if given[a]:
             exteriors[name] = np.asarray(initial[name], float)
             continue
-        mine = rows[bounds[a]:bounds[a + 1]]
-        est = robust_resection(uv[mine], reference.xyz_m[ref_code[mine]], camera, rng=rng,
-                               threshold_px=gate, max_refine=START_REFINE_POINTS,
-                               refine_tol=START_REFINE_TOL)
+        est = found[a]
         if not est.ok:
             if mode == "resection":
                 raise InputError(f"image {name}: no start orientation: {est.message}")

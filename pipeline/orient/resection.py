@@ -117,25 +117,16 @@ def _samples(rng, candidates, count):
     return candidates[np.argpartition(keys, 2, axis=1)[:, :3]]
 
 
-def robust_resection(uv_px, points_obj_m, camera, rng=None, threshold_px=10.0, max_trials=500,
-                     confidence=0.999, max_refine=None, refine_tol=1e-12):
-    """Exterior orientation of one image with `camera` (a pipeline.camera.Camera) fixed.
-
-    uv_px (N, 2) measured points, points_obj_m (N, 3) their object coordinates. RANSAC over
-    P3P minimal sets scored by MSAC with `threshold_px`, then least squares on the inliers.
-    Returns a ResectionEstimate; ok is False (with the reason in message) if no pose explains
-    at least 4 points. With `max_refine`, the least squares uses at most that many inliers,
-    drawn at random (start values: the precision of all points is not needed), and stops
-    at a relative decrease of the cost of `refine_tol`.
-    """
-    rng = np.random.default_rng() if rng is None else rng
-    uv = np.asarray(uv_px, dtype=float).reshape(-1, 2)
-    points = np.asarray(points_obj_m, dtype=float).reshape(-1, 3)
+def ransac(uv, points, camera, rng, threshold_px=10.0, max_trials=500, confidence=0.999,
+           rays=None):
+    """The RANSAC stage of robust_resection on float arrays uv (N, 2), points (N, 3):
+    ((rotation, centre) of the best pose, inliers (N,), usable (N,)) or a failed
+    ResectionEstimate. rays: (unit rays, valid) of uv if already computed."""
     n = len(uv)
     if len(points) != n:
         return _failed(n, f"{n} image points but {len(points)} object points")
     finite = np.isfinite(uv).all(1) & np.isfinite(points).all(1)
-    rays, valid = camera.unproject_px(uv)
+    rays, valid = camera.unproject_px(uv) if rays is None else rays
     usable = np.flatnonzero(finite & valid)
     if len(usable) < 4:
         return _failed(n, f"only {len(usable)} usable points; a resection needs at least 4")
@@ -167,6 +158,28 @@ def robust_resection(uv_px, points_obj_m, camera, rng=None, threshold_px=10.0, m
     if inliers.sum() < 4:
         return _failed(n, f"only {int(inliers.sum())} points within {threshold_px} px of the "
                           "best pose; check the identities or raise threshold_px")
+    return best, inliers, finite & valid
+
+
+def robust_resection(uv_px, points_obj_m, camera, rng=None, threshold_px=10.0, max_trials=500,
+                     confidence=0.999, max_refine=None, refine_tol=1e-12):
+    """Exterior orientation of one image with `camera` (a pipeline.camera.Camera) fixed.
+
+    uv_px (N, 2) measured points, points_obj_m (N, 3) their object coordinates. RANSAC over
+    P3P minimal sets scored by MSAC with `threshold_px`, then least squares on the inliers.
+    Returns a ResectionEstimate; ok is False (with the reason in message) if no pose explains
+    at least 4 points. With `max_refine`, the least squares uses at most that many inliers,
+    drawn at random (start values: the precision of all points is not needed), and stops
+    at a relative decrease of the cost of `refine_tol`. (resect_many.py: many images.)
+    """
+    rng = np.random.default_rng() if rng is None else rng
+    uv = np.asarray(uv_px, dtype=float).reshape(-1, 2)
+    points = np.asarray(points_obj_m, dtype=float).reshape(-1, 3)
+    found = ransac(uv, points, camera, rng, threshold_px, max_trials, confidence)
+    if isinstance(found, ResectionEstimate):
+        return found
+    best, inliers, usable = found
+    n = len(uv)
     estimate = _exterior(*best)
     for _ in range(2):  # refine, then re-select inliers with the better pose
         fit = np.flatnonzero(inliers)
@@ -177,7 +190,7 @@ def robust_resection(uv_px, points_obj_m, camera, rng=None, threshold_px=10.0, m
             return _failed(n, refined.message)
         estimate = refined.exterior
         err = _errors(camera, uv, points, refined.rotation[None], estimate[None, :3])[0]
-        new = finite & valid & (err < threshold_px)
+        new = usable & (err < threshold_px)
         if new.sum() < 4 or np.array_equal(new, inliers):
             break
         inliers = new

@@ -364,11 +364,15 @@ def atomic_write(path, write_body, newline=None, clean=True):
         raise
 
 
+def json_text(data):
+    """Compact JSON (the C encoder), no NaN."""
+    return json.dumps(data, allow_nan=False, separators=(",", ":"))
+
+
 def write_json(path, data, compact=False):
     """Write `data` as JSON, atomically; `compact` (no indentation) takes the C encoder, about
     20 x faster for a results.json of 25,000 points (json.dump with indent is pure Python)."""
-    text = json.dumps(data, allow_nan=False, separators=(",", ":")) if compact else \
-        json.dumps(data, indent=2, allow_nan=False)
+    text = json_text(data) if compact else json.dumps(data, indent=2, allow_nan=False)
     atomic_write(path, lambda h: h.write(text))
 
 
@@ -378,13 +382,15 @@ POINT_COLUMNS = ("id", "X", "Y", "Z", "sX", "sY", "sZ", "role")
 def write_points(path, ids, xyz_m, std_m, roles):
     """points.csv in the reference.csv form: coordinates and standard deviations in m, a std
     of 0 (a fixed point) left empty, so that the file reads back as a reference.csv."""
-    xyz = np.asarray(xyz_m, float).tolist()
-    std = [[repr(v) if v > 0 else "" for v in row] for row in np.asarray(std_m, float).tolist()]
+    # Columns as lists, rows by zip: the csv module writes a float as its repr and None as
+    # an empty field, with no per-row Python code.
+    xyz = np.asarray(xyz_m, float).T.tolist()
+    std = [[v if v > 0 else None for v in column]
+           for column in np.asarray(std_m, float).reshape(-1, 3).T.tolist()]
 
     def body(handle):
         handle.write(",".join(POINT_COLUMNS) + "\n")
-        csv.writer(handle, lineterminator="\n").writerows(
-            (pid, *map(repr, p), *s, role) for pid, p, s, role in zip(ids, xyz, std, roles))
+        csv.writer(handle, lineterminator="\n").writerows(zip(ids, *xyz, *std, roles))
     atomic_write(path, body, newline="")
 
 

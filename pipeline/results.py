@@ -133,14 +133,16 @@ class Results:
     def __post_init__(self):
         object.__setattr__(self, "points", PointTable.from_points(self.points))
 
-    def to_json(self):
+    def to_json(self, points=True):
+        """The results.json object; with points False, "points" holds None (in its place:
+        results.write encodes the points table itself)."""
         out = {k: getattr(self, k) for k in SCALARS}
         out.update({
             "interior": {"common": _estimates_json(self.interior_common),
                          "per_image": {image: _estimates_json(e)
                                        for image, e in self.interior_per_image.items()}},
             "images": {image: _estimates_json(e) for image, e in self.images.items()},
-            "points": self.points.to_json(),
+            "points": self.points.to_json() if points else None,
             "object_precision_rms_mm": dict(self.object_precision_rms_mm),
             "correlations": [dict(c) for c in self.correlations],
             "outliers": [dict(o) for o in self.outliers],
@@ -247,8 +249,16 @@ def read(path):
 
 def write(path, results):
     """results.json, written atomically; compact (no indentation: the C JSON encoder, about
-    20 x faster than an indented dump for 25,000 points)."""
-    io.write_json(path, results.to_json(), compact=True)
+    20 x faster than an indented dump for 25,000 points), the points table formatted by
+    PointTable.json_text (the same text, without 75,000 dicts)."""
+    data = results.to_json(points=False)
+    keys = list(data)
+    at = keys.index("points")
+    head = io.json_text({k: data[k] for k in keys[:at]})
+    tail = io.json_text({k: data[k] for k in keys[at + 1:]})
+    text = (head[:-1] + ("," if at else "") + '"points":' + results.points.json_text()
+            + ("," + tail[1:] if len(keys) > at + 1 else "}"))
+    io.atomic_write(path, lambda h: h.write(text))
 
 
 def write_points(path, results):

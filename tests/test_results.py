@@ -1,6 +1,7 @@
 """The results.json codec: what the adjustment writes reads back unchanged, strictly."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -30,6 +31,27 @@ def test_written_results_read_back_to_the_same_bytes(adjusted, tmp_path):
     assert again == res  # every field, the residual table aside (it is not in the file)
     results.write(tmp_path / "again.json", again)
     assert (tmp_path / "again.json").read_bytes() == path.read_bytes()
+
+
+def test_written_points_are_the_json_encoders_text(adjusted, tmp_path):
+    """results.write formats the points table itself: the text json.dumps would write, for
+    ids and roles that need escaping too, and the same error for a non-finite value."""
+    res, _ = adjusted
+    ids = list(res.points)
+    odd = {ids[0]: 'say "hi", \\ \u00e9\u4e2d', ids[1]: "tab\there"}
+    table = res.points
+    renamed = type(table)([odd.get(i, i) for i in ids], table.xyz_m, table.std_m,
+                          ["check" if k == 1 else r for k, r in enumerate(table.roles)])
+    res = replace(res, points=renamed)
+    results.write(tmp_path / "results.json", res)
+    text = (tmp_path / "results.json").read_text(encoding="utf-8")
+    assert text == json.dumps(res.to_json(), allow_nan=False, separators=(",", ":"))
+    assert json.loads(text)["points"][odd[ids[0]]]["role"] == table.roles[0]
+    xyz = table.xyz_m.copy()
+    xyz[2, 1] = np.nan
+    bad = replace(res, points=type(table)(table.ids, xyz, table.std_m, table.roles))
+    with pytest.raises(ValueError, match="JSON compliant"):
+        results.write(tmp_path / "bad.json", bad)
 
 
 def test_the_files_residuals_are_the_adjustments(adjusted, tmp_path):

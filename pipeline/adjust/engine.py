@@ -26,19 +26,22 @@ def _start(initial):
             "params": {n: initial.camera_params(n) for n in images}}
 
 
-STAGE_ONE_OBSERVATIONS = 20000  # a larger block's first stage runs on a sample of its points
+STAGE_ONE_OBSERVATIONS = 5000  # a larger block's first stage runs on a sample of its points,
+STAGE_ONE_PER_IMAGE = 20       # of at least this many observations and this many per image
 
 
 def _stage_one_points(layout, rng):
     """Point indices for the first stage: all of a small block; of a large one every fixed or
-    weighted point and a random sample of the free ones, about STAGE_ONE_OBSERVATIONS
-    observations (each image keeps ~N/n_images x the fraction: plenty for c, x0, y0 and the
-    exteriors, which is all this stage gives the next)."""
+    weighted point and a random sample of the free ones, about max(STAGE_ONE_OBSERVATIONS,
+    STAGE_ONE_PER_IMAGE x images) observations (each image keeps ~N/n_images x the
+    fraction: plenty for c, x0, y0 and the exteriors, which is all this stage gives the next;
+    on the 60-image block 5,000 observations gave the same main iterations as 20,000)."""
     n_obs = len(layout.obs_image)
-    if n_obs <= 2 * STAGE_ONE_OBSERVATIONS:
+    target = max(STAGE_ONE_OBSERVATIONS, STAGE_ONE_PER_IMAGE * layout.n_images)
+    if n_obs <= 2 * target:
         return None
     sampled = layout.point_free & ~layout.weighted
-    pick = ~sampled | (rng.random(layout.n_points) < STAGE_ONE_OBSERVATIONS / n_obs)
+    pick = ~sampled | (rng.random(layout.n_points) < target / n_obs)
     return np.flatnonzero(pick)
 
 

@@ -84,7 +84,7 @@ def _table(path, required, numeric=()):
         raise InputError(f"{path}: cannot open ({exc.strerror})") from exc
     with handle:
         try:
-            records = [r for r in csv.reader(handle) if r]
+            records = list(filter(None, csv.reader(handle)))  # blank lines skipped
         except UnicodeDecodeError as exc:
             raise InputError(f"{path}: not UTF-8 text (byte {exc.start}); save it as UTF-8 "
                              "CSV") from exc

@@ -86,8 +86,12 @@ class DiffMap:
 
     @property
     def rotation_deg(self):
-        cos = np.clip((np.trace(self.rotation) - 1.0) / 2.0, -1.0, 1.0)
-        return float(np.degrees(np.arccos(cos)))
+        # atan2 of sin and cos: arccos of the trace alone turns a rounding-level rotation
+        # into ~1e-6 deg (arccos(1 - 1e-16) = 1.5e-8 rad)
+        r = self.rotation
+        sin = 0.5 * np.linalg.norm([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+        cos = (np.trace(r) - 1.0) / 2.0
+        return float(np.degrees(np.arctan2(sin, cos)))
 
     def summary(self):
         """diff.json: rms_px, max_px, max_incidence_deg (of the grid), rotation_deg."""

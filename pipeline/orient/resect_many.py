@@ -10,12 +10,17 @@ that of robust_resection: the same two rounds of refinement and inlier re-select
 
 import numpy as np
 
-from pipeline.adjust.pairs import index_sum
-from pipeline.adjust.small import tmm, tmv
 from pipeline.camera import project
 from pipeline.orient.damped import MAX_DAMPING
 from pipeline.orient.geometry import camera_points, linearise, rotation_from_vector
 from pipeline.orient.resection import ResectionEstimate, _exterior, _failed, ransac
+
+
+def _by_image(image, values, n):
+    """(n, ...) sums of values (M, ...) by image (one bincount per entry: M is small)."""
+    flat = values.reshape(len(values), -1)
+    out = np.stack([np.bincount(image, c, minlength=n) for c in flat.T], 1)
+    return out.reshape((n,) + values.shape[1:])
 
 
 def _cost(res, valid, image, n, penalty):
@@ -47,8 +52,9 @@ def refine_many(uv, points, image, rotation, centre, camera, max_iterations=50, 
     fresh = np.ones(n, bool)  # the normal equations need forming at the current pose
     while active.any():
         if fresh.any():
-            new_normal = index_sum(image, tmm(jac, jac), n)
-            new_grad = index_sum(image, tmv(jac, res), n)
+            jac_t = np.swapaxes(jac, 1, 2)
+            new_normal = _by_image(image, jac_t @ jac, n)
+            new_grad = _by_image(image, (jac_t @ res[..., None])[..., 0], n)
             d = np.einsum("nii->ni", new_normal)
             new_diag = np.maximum(d, 1e-12 * d.max(1, keepdims=True))
             if normal is None:

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from pipeline.camera import Camera, rotation_matrix
+from pipeline.orient.resect_many import resect_many
 from pipeline.orient.resection import forward_intersection, p3p, refine_exterior, robust_resection
 from tests.blocks import TRUTH_PARAMS, room_block
 
@@ -77,3 +78,36 @@ def test_forward_intersection():
     assert ok.all() and np.abs(est - points).max() < 1e-10
     _, ok = forward_intersection(c - points[index], c, index, 50)  # rays pointing away
     assert not ok.any()
+
+
+def test_resect_many_is_robust_resection_for_every_image():
+    """All images of a block at once, with outliers in each, a failing image among them and
+    a refinement limited to 40 points: each pose as robust_resection finds it (to the
+    precision of its stopping rule), the failure with its reason."""
+    rng = np.random.default_rng(11)
+    block = room_block(rng, noise_px=0.2)
+    uvs, pts, bad = [], [], []
+    for j in range(len(block.image_names)):
+        uv, points = image_data(block, j)
+        uv = uv.copy()
+        out = rng.choice(len(uv), 8, replace=False)
+        uv[out] += rng.uniform(50, 300, (8, 2)) * rng.choice([-1, 1], (8, 2))
+        uvs.append(uv), pts.append(points), bad.append(out)
+    collinear = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0], [4, 0, 0.0]])
+    uvs.insert(3, np.array([[2000, 1500], [2100, 1500], [2200, 1500], [2300, 1500.0],
+                            [2400, 1500]]))
+    pts.insert(3, collinear)
+    bounds = np.concatenate([[0], np.cumsum([len(u) for u in uvs])])
+    found = resect_many(np.concatenate(uvs), np.concatenate(pts), bounds, camera(),
+                        np.random.default_rng(0), 3.0, 40, 1e-12)
+    assert not found[3].ok and "collinear" in found[3].message
+    del found[3], uvs[3], pts[3]
+    for j, est in enumerate(found):
+        alone = robust_resection(uvs[j], pts[j], camera(), rng=np.random.default_rng(0),
+                                 threshold_px=3.0, max_refine=40)
+        assert est.ok, est.message
+        assert not est.inliers[bad[j]].any() and est.rms_px < 0.5
+        np.testing.assert_array_equal(est.inliers, alone.inliers)
+        assert np.abs(est.exterior[:3] - block.exteriors[j, :3]).max() < 5e-3
+        assert np.abs(est.exterior[:3] - alone.exterior[:3]).max() < 2e-3  # other 40 points
+        assert np.abs(est.rotation - alone.rotation).max() < 2e-3

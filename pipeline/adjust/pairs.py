@@ -162,6 +162,9 @@ def pair_products(plan, blocks, x):
     B(a_i, a_j) x_j^T, x (N, 3, q), with blocks (n_pairs, q, q) the (a, b) blocks of a
     symmetric matrix B (the (b, a) block is the transpose)."""
     out = np.zeros((len(x), blocks.shape[1], 3))
+    if plan.n_pairs and plan.segments[-1] >= LOOP_SEGMENT * plan.n_pairs:
+        _pair_products_loop(plan, blocks, x, out)
+        return out
     for p0, p1 in _batches(plan):
         t0, t1 = plan.segments[p0], plan.segments[p1]
         i, j = plan.ray_i[t0:t1], plan.ray_j[t0:t1]
@@ -171,3 +174,22 @@ def pair_products(plan, blocks, x):
         out += index_sum(j[off], np.swapaxes(b[off], 1, 2) @ np.swapaxes(x[i[off]], 1, 2),
                          len(x))
     return out
+
+
+def _pair_products_loop(plan, blocks, x, out):
+    """pair_products with few images: one BLAS product per image pair and direction into
+    one array of all ray pairs, summed per observation once (no (T, q, q) gather of the
+    blocks, which cost more than all the products)."""
+    q, seg = x.shape[2], plan.segments
+    off = plan.ray_i != plan.ray_j
+    for rows, cols, transpose in ((plan.ray_i, plan.ray_j, False),
+                                  (plan.ray_j[off], plan.ray_i[off], True)):
+        xs = x[cols].reshape(-1, q)  # 3 rows per ray pair
+        y = np.empty_like(xs)
+        at = 3 * np.concatenate([[0], np.cumsum(np.diff(seg) * (plan.pair_a != plan.pair_b)
+                                                if transpose else np.diff(seg))])
+        for n in range(plan.n_pairs):  # B x_j^T per ray is (x_j B^T)^T
+            if at[n + 1] > at[n]:
+                b = blocks[n] if transpose else blocks[n].T
+                np.matmul(xs[at[n]:at[n + 1]], b, out=y[at[n]:at[n + 1]])
+        out += np.swapaxes(index_sum(rows, y.reshape(-1, 3, q), len(x)), 1, 2)

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.adjust import rigid
 from pipeline.adjust.factor import Factor
 from pipeline.adjust.pairs import index_sum, pair_sums, segment_sum
 from pipeline.adjust.small import bmm, inverse_sym3, tmm
@@ -54,7 +55,8 @@ def linearise(layout, state):
     est = layout.est_index
     uv = np.empty((n, 2))
     valid = np.empty(n, bool)
-    jr = np.empty((n, 2, 6 + len(est)))
+    nb = 6 * len(layout.board_names)  # rigid boards' pose unknowns (pipeline/adjust/rigid.py)
+    jr = np.empty((n, 2, 6 + len(est) + nb))
     jp = np.empty((n, 2, 3))
     w = 1.0 / layout.sigma_px
     for s in range(0, n, LINEARISE_CHUNK):
@@ -65,7 +67,10 @@ def linearise(layout, state):
             state.params[a])
         ws = w[s:e, :, None]
         np.multiply(d_ext, ws, out=jr[s:e, :, :6])
-        np.multiply(d_params[:, :, est], ws, out=jr[s:e, :, 6:])
+        np.multiply(d_params[:, :, est], ws, out=jr[s:e, :, 6:6 + len(est)])
+        if nb:
+            np.multiply(rigid.jacobian(layout, state, d_point, slice(s, e)), ws,
+                        out=jr[s:e, :, 6 + len(est):])
         np.multiply(d_point, ws * layout.point_free[p][:, None, None], out=jp[s:e])
     residual = layout.uv_px - uv
     prior_w = np.where(layout.weighted[:, None], 1.0 / layout.point_sigma_m, 0.0)

@@ -19,7 +19,8 @@ from pipeline.camera import (
     rotation_matrix,
 )
 from pipeline.errors import InputError
-from pipeline.orient.resection import forward_intersection, robust_resection
+from pipeline.orient.resect_many import resect_many
+from pipeline.orient.resection import forward_intersection
 
 log = logging.getLogger(__name__)
 START_THRESHOLD = 0.05  # RANSAC gate of the start resections, of the sensor diagonal
@@ -49,20 +50,21 @@ def _check_observations(obs, settings):
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         raise InputError(f"image {obs.images[i]}: point {obs.ids[i]} has non-finite u, v")
-    pairs = list(zip(obs.images, obs.ids))
-    if len(set(pairs)) != len(pairs):
-        seen, dup = set(), None
-        for pair in pairs:
-            if pair in seen:
-                dup = pair
-                break
-            seen.add(pair)
-        raise InputError(f"image {dup[0]}: point {dup[1]} is observed twice; keep one")
     sigma = np.where(np.isfinite(obs.sigma_px), obs.sigma_px, settings.sigma_px)
     if (sigma <= 0).any():
         i = int(np.flatnonzero((sigma <= 0).any(1))[0])
         raise InputError(f"image {obs.images[i]}: point {obs.ids[i]} has su, sv <= 0")
     return sigma
+
+
+def _check_duplicates(obs, key):
+    """InputError naming the first observation (in input order) of an (image, point) pair
+    seen before; key (N,) is an integer code of the pair."""
+    order = np.argsort(key, kind="stable")
+    again = order[1:][key[order][1:] == key[order][:-1]]
+    if len(again):
+        i = int(again.min())
+        raise InputError(f"image {obs.images[i]}: point {obs.ids[i]} is observed twice; keep one")
 
 
 def _off_sensor(obs, camera_cfg):
@@ -108,15 +110,20 @@ def _start_exteriors(uv, img_code, ref_code, usable, reference, names, camera, i
     rows = np.flatnonzero(usable & (ref_code >= 0))
     rows = rows[np.argsort(img_code[rows], kind="stable")]  # grouped by image, input order
     bounds = np.searchsorted(img_code[rows], np.arange(len(names) + 1))
+    given = [initial is not None and name in initial for name in names]
+    # the images without given start values, resected together (resect_many.py)
+    todo = [a for a, g in enumerate(given) if not g]
+    mine = np.concatenate([rows[bounds[a]:bounds[a + 1]] for a in todo] + [[]]).astype(int)
+    sizes = np.array([bounds[a + 1] - bounds[a] for a in todo], int)
+    found = dict(zip(todo, resect_many(uv[mine], reference.xyz_m[ref_code[mine]],
+                                       np.concatenate([[0], np.cumsum(sizes)]), camera, rng,
+                                       gate, START_REFINE_POINTS, START_REFINE_TOL)))
     exteriors = {}
     for a, name in enumerate(names):
-        if initial is not None and name in initial:
+        if given[a]:
             exteriors[name] = np.asarray(initial[name], float)
             continue
-        mine = rows[bounds[a]:bounds[a + 1]]
-        est = robust_resection(uv[mine], reference.xyz_m[ref_code[mine]], camera, rng=rng,
-                               threshold_px=gate, max_refine=START_REFINE_POINTS,
-                               refine_tol=START_REFINE_TOL)
+        est = found[a]
         if not est.ok:
             if mode == "resection":
                 raise InputError(f"image {name}: no start orientation: {est.message}")
@@ -135,11 +142,12 @@ def prepare(observations, reference, camera_cfg, settings, initial=None, rng=Non
     obs = observations
     # Names as integer codes once; everything below is array work.
     img_code = _codes(obs.images, {n: a for a, n in enumerate(names)})
-    ref_code = _codes(obs.ids, reference.index())
     id_index = {}
     pid_code = np.fromiter((id_index.setdefault(i, len(id_index)) for i in obs.ids), np.int64,
                            len(obs))
     all_ids = list(id_index)
+    _check_duplicates(obs, img_code * len(all_ids) + pid_code)
+    ref_code = _codes(all_ids, reference.index())[pid_code]  # one look-up per point
     point_ref = np.full(len(all_ids), -1)
     point_ref[pid_code] = ref_code
     ref_roles = np.array(reference.roles, dtype=object)

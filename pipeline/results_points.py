@@ -44,21 +44,6 @@ class Estimate:
     def to_json(self):
         return {"value": self.value, "std": self.std}
 
-    POINT_JSON = ('{"X":{"value":%r,"std":%r},"Y":{"value":%r,"std":%r},'
-                  '"Z":{"value":%r,"std":%r},"role":%s}')
-
-    def json_text(self):
-        """json.dumps(self.to_json(), separators=(",", ":")), text for text (a float's repr
-        is what the encoder writes), by one format per point: 5 x faster than building and
-        encoding 25,000 nested dicts. ValueError for a non-finite value, as json.dumps."""
-        rows = np.hstack([self.xyz_m, self.std_m])
-        if not np.isfinite(rows).all():
-            raise ValueError("Out of range float values are not JSON compliant")
-        fmt, quote = self.POINT_JSON, encode_basestring_ascii
-        parts = [f"{quote(pid)}:{fmt % (x, sx, y, sy, z, sz, quote(role))}"
-                 for pid, (x, y, z, sx, sy, sz), role in zip(self.ids, rows.tolist(), self.roles)]
-        return "{" + ",".join(parts) + "}"
-
     @classmethod
     def from_json(cls, data, where):
         return cls(number(need(data, "value", where), f"{where}.value"),
@@ -72,21 +57,6 @@ class ObjectPoint:
 
     def to_json(self):
         return {**{ax: e.to_json() for ax, e in zip(XYZ, self.xyz)}, "role": self.role}
-
-    POINT_JSON = ('{"X":{"value":%r,"std":%r},"Y":{"value":%r,"std":%r},'
-                  '"Z":{"value":%r,"std":%r},"role":%s}')
-
-    def json_text(self):
-        """json.dumps(self.to_json(), separators=(",", ":")), text for text (a float's repr
-        is what the encoder writes), by one format per point: 5 x faster than building and
-        encoding 25,000 nested dicts. ValueError for a non-finite value, as json.dumps."""
-        rows = np.hstack([self.xyz_m, self.std_m])
-        if not np.isfinite(rows).all():
-            raise ValueError("Out of range float values are not JSON compliant")
-        fmt, quote = self.POINT_JSON, encode_basestring_ascii
-        parts = [f"{quote(pid)}:{fmt % (x, sx, y, sy, z, sz, quote(role))}"
-                 for pid, (x, y, z, sx, sy, sz), role in zip(self.ids, rows.tolist(), self.roles)]
-        return "{" + ",".join(parts) + "}"
 
     @classmethod
     def from_json(cls, data, where):

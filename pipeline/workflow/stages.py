@@ -37,6 +37,9 @@ def read_reference(cfg, required=True):
             return None
         raise InputError("config input.reference is not set: give the reference.csv of the "
                          "object points")
+    if cfg.adjustment.board_flex != "off":
+        log.warning("adjustment.board_flex not used: with input.reference the targets are "
+                    "surveyed points, not boards")
     return io.read_reference(cfg.input.reference)
 
 

@@ -39,6 +39,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pipeline.adjust.pairs import build_plan
+from pipeline.adjust.rigid import append_shared
 from pipeline.errors import InputError
 
 TERMS = ("k1", "k2")
@@ -85,11 +86,7 @@ def _basis(table):
 
 def extend_unknowns(cam_index, labels, names):
     """cam_index and labels with k1, k2 of every flexed board appended as shared columns."""
-    base = len(labels)
-    extra = base + np.arange(2 * len(names))
-    labels = tuple(labels) + tuple((f"board {b} flex {t}", None) for b in names for t in TERMS)
-    extra = np.broadcast_to(extra, (cam_index.shape[0], len(extra)))
-    return np.concatenate([cam_index, extra], axis=1).astype(int), labels
+    return append_shared(cam_index, labels, [f"board {b} flex {t}" for b in names for t in TERMS])
 
 
 def flex_columns(layout):

@@ -31,14 +31,19 @@ from pipeline.orient.geometry import rotation_from_vector, skew
 POSE = ("tX", "tY", "tZ", "rX", "rY", "rZ")
 
 
-def extend_unknowns(cam_index, labels, board_names):
-    """cam_index (n_images, k + 6 nb) and labels with the board pose unknowns appended as
-    shared columns (label image None)."""
-    base = len(labels)
-    extra = base + np.arange(6 * len(board_names))
-    labels = tuple(labels) + tuple((f"board {b} {p}", None) for b in board_names for p in POSE)
+def append_shared(cam_index, labels, names):
+    """cam_index (n_images, k + len(names)) and labels with unknowns of these names appended
+    as columns shared by every image (label image None): board poses, board flex."""
+    extra = len(labels) + np.arange(len(names))
+    labels = tuple(labels) + tuple((name, None) for name in names)
     extra = np.broadcast_to(extra, (cam_index.shape[0], len(extra)))
     return np.concatenate([cam_index, extra], axis=1).astype(int), labels
+
+
+def extend_unknowns(cam_index, labels, board_names):
+    """cam_index (n_images, k + 6 nb) and labels with the board pose unknowns appended."""
+    return append_shared(cam_index, labels,
+                         [f"board {b} {p}" for b in board_names for p in POSE])
 
 
 def pose_columns(layout):

@@ -149,27 +149,27 @@ def _failed(summary, path, text, code, status=None):
     summary.status = status or ("not converged" if code == 1 else "failed")
 
 
-def _charuco_again(cfg, obs, results, reference, out_dir):
-    """Corners re-found through the calibrated camera, and the block adjusted again."""
+def _charuco_refound(cfg, obs, results, out_dir):
+    """The board's corners re-found through the calibrated camera (observations.csv)."""
     from pipeline.workflow.measure import list_images
 
     again = charuco_run.remeasure(cfg, list_images(cfg.input.images), obs, results)
     log.info("charuco: %d corners after re-finding through the calibrated camera (%d before)",
              len(again), len(obs))
     io.write_observations(out_dir / "observations.csv", again, ("kind",))
+    return again
+
+
+def _charuco_again(cfg, obs, results, reference, out_dir):
+    """Corners re-found through the calibrated camera, and the block adjusted again."""
+    again = _charuco_refound(cfg, obs, results, out_dir)
     results, adjusted = adjust_run(again, reference, cfg)
     return again, results, adjusted
 
 
 def _charuco_on_boards(cfg, outcome, boards, out_dir):
     """_charuco_again for a ChArUco board in the board machinery (charuco_run.flexed)."""
-    from pipeline.workflow.measure import list_images
-
-    again = charuco_run.remeasure(cfg, list_images(cfg.input.images), outcome.observations,
-                                  outcome.results)
-    log.info("charuco: %d corners after re-finding through the calibrated camera (%d before)",
-             len(again), len(outcome.observations))
-    io.write_observations(out_dir / "observations.csv", again, ("kind",))
+    again = _charuco_refound(cfg, outcome.observations, outcome.results, out_dir)
     return stages.adjust_on_boards(again, boards, cfg, out_dir)
 
 

@@ -71,7 +71,7 @@ def _first_stage(layout, state, settings):
     points; if it fails it changes nothing."""
     first = tuple(n for n in STAGE_ONE if n in layout.estimated)
     if not first or (first == layout.estimated and layout.interior == "common"):
-        return state, 0
+        return state, 0, 1e-3
     sample = _stage_one_points(layout, np.random.default_rng(0))
     stage, start = layout, state
     if sample is not None:
@@ -82,12 +82,21 @@ def _first_stage(layout, state, settings):
                                                  settings.max_iterations,
                                                  max(settings.tolerance, 1e-2))
     except ConvergenceError:
-        return state, 0
+        return state, 0, 1e-3
+    iterations, damping = info.iterations, 1e-3
+    if sample is not None:
+        try:
+            more, _, _, info = levenberg_marquardt(
+                with_parameters(stage, layout.estimated, layout.interior), solved,
+                settings.max_iterations, max(settings.tolerance, 1e-2))
+            solved, iterations, damping = more, iterations + info.iterations, info.damping
+        except ConvergenceError:
+            pass
     if sample is not None:
         points = state.points.copy()
         points[sample] = solved.points
         solved = replace(solved, points=points)
-    return solved, info.iterations
+    return solved, iterations, damping
 
 
 def _flat_stage(layout, state, settings, iterations):
@@ -162,16 +171,18 @@ def _adjust(observations, reference, camera, settings, initial, boards=None, fle
         start = replace(start, points=np.where(fixed, prepared.points, start.points))
         layout, start = board_flex.attach(layout, start, flex)
 
-    def solve(layout, state):
+    def solve(layout, state, damping=1e-3):
         state, lin, normals, info = levenberg_marquardt(
-            layout, state, settings.max_iterations, settings.tolerance)
+            layout, state, settings.max_iterations, settings.tolerance, damping)
         return state, lin, covariance(layout, state, lin, normals), info.iterations
 
     def staged(layout):
-        state, first = _first_stage(layout, start, settings) if initial is None else (start, 0)
+        state, first, damping = (_first_stage(layout, start, settings) if initial is None
+                                 else (start, 0, 1e-3))
         if initial is None and layout.flex is not None:
             state, first = _flat_stage(layout, state, settings, first)
-        state, lin, cov, iterations = solve(layout, state)
+            damping = 1e-3
+        state, lin, cov, iterations = solve(layout, state, damping)
         return state, lin, cov, iterations + first
 
     outliers = []

@@ -29,6 +29,7 @@ class SolveInfo:
     converged: bool
     reason: str
     cost: float
+    damping: float = 1e-3  # the damping a next solve from this state can start with
 
 
 def _s0(layout, cost):
@@ -79,6 +80,18 @@ def _trial(layout, state, normals, damping, free, cost, factors):
     return _step_size(normals, layout, x_r, x_p, cost), ratio, trial, trial_lin
 
 
+def _decrease_ahead(decrease, last, ratio):
+    """The decrease of vTPv still to come after a step that lowered it by `decrease`, the one
+    before by `last`, if the decreases go on shrinking at that rate (a geometric tail: linear
+    convergence; Gauss-Newton near the solution converges faster). inf when the rate is above
+    1/2 or the step's gain ratio shows the quadratic model poor (1 +- 1/4), so that only a
+    well-modelled, fast contraction ends the iteration without one more step to confirm it."""
+    if not last or abs(ratio - 1.0) > 0.25:
+        return np.inf
+    rate = decrease / last
+    return decrease * rate / (1.0 - rate) if rate <= 0.5 else np.inf
+
+
 def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4, damping=1e-3):
     """Iterate to convergence; returns (state, linearisation, normals, SolveInfo).
 
@@ -97,7 +110,7 @@ def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4, dampin
         raise ConvergenceError(
             f"image {layout.images[layout.obs_image[bad]]}: point "
             f"{layout.point_ids[layout.obs_point[bad]]} cannot be imaged from the start values")
-    cost, size, factors = lin.cost, np.inf, [None]
+    cost, size, factors, last = lin.cost, np.inf, [None], None
     for iteration in range(1, max_iterations + 1):
         normals = Normals(layout, lin)
         if iteration == 1:
@@ -110,7 +123,8 @@ def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4, dampin
                 if trial_lin.cost <= cost:
                     break
                 if size < tolerance:  # no better point within rounding: done
-                    return state, lin, normals, SolveInfo(iteration, True, "step", cost)
+                    return state, lin, normals, SolveInfo(iteration, True, "step", cost,
+                                                          damping)
             damping *= raise_by
             raise_by *= 2.0
             if damping > MAX_DAMPING:
@@ -123,11 +137,14 @@ def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4, dampin
         # A small decrease means convergence only for a nearly Gauss-Newton step; a heavily
         # damped step is small because of the damping.
         relative = min(tolerance**2 * _s0(layout, cost) ** 2, MAX_RELATIVE_DECREASE)
-        flat = damping <= 1.0 and decrease <= relative * cost
+        ahead = _decrease_ahead(decrease, last, ratio) if raise_by == 2.0 else np.inf
+        flat = damping <= 1.0 and min(decrease, ahead) <= relative * cost
+        last = decrease
         damping = max(damping * max(0.1, 1.0 - (2.0 * ratio - 1.0) ** 3), 1e-12)
         if size < tolerance or flat:
             reason = "step" if size < tolerance else "cost"
-            return state, lin, Normals(layout, lin), SolveInfo(iteration, True, reason, cost)
+            return state, lin, Normals(layout, lin), SolveInfo(iteration, True, reason, cost,
+                                                               damping)
     raise ConvergenceError(
         f"no convergence within adjustment.max_iterations = {max_iterations} (last step "
         f"{size:.3g} x the precision); raise the limit or check start values and model")

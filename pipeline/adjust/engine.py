@@ -12,7 +12,7 @@ from pipeline.adjust.problem import point_subset, subset_layout, with_parameters
 from pipeline.adjust.results import AdjustmentResult
 from pipeline.adjust.rigid import attach
 from pipeline.adjust.snooping import removable, select
-from pipeline.adjust.solver import levenberg_marquardt
+from pipeline.adjust.solver import GAUSS_NEWTON, START_DAMPING, levenberg_marquardt
 from pipeline.adjust.statistics import covariance, normalised_residuals
 from pipeline.errors import ConvergenceError
 
@@ -71,7 +71,7 @@ def _first_stage(layout, state, settings):
     points; if it fails it changes nothing."""
     first = tuple(n for n in STAGE_ONE if n in layout.estimated)
     if not first or (first == layout.estimated and layout.interior == "common"):
-        return state, 0, 1e-3
+        return state, 0, START_DAMPING
     sample = _stage_one_points(layout, np.random.default_rng(0))
     stage, start = layout, state
     if sample is not None:
@@ -82,14 +82,15 @@ def _first_stage(layout, state, settings):
                                                  settings.max_iterations,
                                                  max(settings.tolerance, 1e-2))
     except ConvergenceError:
-        return state, 0, 1e-3
-    iterations, damping = info.iterations, 1e-3
+        return state, 0, START_DAMPING
+    iterations, damping = info.iterations, START_DAMPING
     if sample is not None:
         try:
-            more, _, _, info = levenberg_marquardt(
+            more, _, _, more_info = levenberg_marquardt(
                 with_parameters(stage, layout.estimated, layout.interior), solved,
-                settings.max_iterations, max(settings.tolerance, 1e-2))
-            solved, iterations, damping = more, iterations + info.iterations, info.damping
+                settings.max_iterations, max(settings.tolerance, 1e-2), info.damping)
+            solved, iterations = more, iterations + more_info.iterations
+            damping = more_info.damping
         except ConvergenceError:
             pass
     if sample is not None:
@@ -158,7 +159,7 @@ def adjust(observations, reference, camera, settings, initial=None, boards=None,
 
 
 def _adjust(observations, reference, camera, settings, initial, boards=None, flex=None):
-    initial = _start(initial)
+    raw, initial = initial, _start(initial)
     layout, prepared, warnings = prepare(observations, reference, camera, settings, initial)
     start = _with_start_points(layout, prepared, initial)
     if boards:  # rigid boards: pose unknowns instead of point unknowns (rigid.py)
@@ -171,23 +172,27 @@ def _adjust(observations, reference, camera, settings, initial, boards=None, fle
         start = replace(start, points=np.where(fixed, prepared.points, start.points))
         layout, start = board_flex.attach(layout, start, flex)
 
-    def solve(layout, state, damping=1e-3):
+    def solve(layout, state, damping):
+        """(state, lin, cov, iterations, damping) of LM from `state` with `damping`."""
         state, lin, normals, info = levenberg_marquardt(
             layout, state, settings.max_iterations, settings.tolerance, damping)
-        return state, lin, covariance(layout, state, lin, normals), info.iterations
+        return (state, lin, covariance(layout, state, lin, normals), info.iterations,
+                info.damping)
 
     def staged(layout):
-        state, first, damping = (_first_stage(layout, start, settings) if initial is None
-                                 else (start, 0, 1e-3))
-        if initial is None and layout.flex is not None:
+        if initial is not None:
+            return solve(layout, start, GAUSS_NEWTON if _continued(raw, layout)
+                         else START_DAMPING)
+        state, first, damping = _first_stage(layout, start, settings)
+        if layout.flex is not None:
             state, first = _flat_stage(layout, state, settings, first)
-            damping = 1e-3
-        state, lin, cov, iterations = solve(layout, state, damping)
-        return state, lin, cov, iterations + first
+            damping = START_DAMPING
+        state, lin, cov, iterations, damping = solve(layout, state, damping)
+        return state, lin, cov, iterations + first, damping
 
     outliers = []
     try:
-        state, lin, cov, iterations = staged(layout)
+        solved = staged(layout)
     except ConvergenceError:
         if not settings.outlier_rejection:
             raise
@@ -196,25 +201,46 @@ def _adjust(observations, reference, camera, settings, initial, boards=None, fle
         # start values (per-image resections) robustly, and solve again without them.
         layout, removed = _screen_gross_errors(layout, start, settings)
         outliers += removed
-        state, lin, cov, iterations = staged(layout)
+        solved = staged(layout)
     if settings.outlier_rejection:
-        single_ray_ok = ~layout.point_free | layout.weighted
-        for _ in range(settings.snooping_rounds):
-            w = normalised_residuals(lin, cov).max(1)
-            chosen = removable(layout, select(layout, w, settings.critical_value),
-                               min_points(settings), single_ray_ok)
-            if not chosen.any():
-                break
-            outliers += [{"image": layout.images[layout.obs_image[i]],
-                          "id": layout.point_ids[layout.obs_point[i]],
-                          "normalized_residual": float(w[i])} for i in np.flatnonzero(chosen)]
-            layout = subset_layout(layout, ~chosen)
-            state, lin, cov, more = solve(layout, state)
-            iterations += more
-        else:
-            if (normalised_residuals(lin, cov).max(1) > settings.critical_value).any():
-                warnings.add(f"data snooping stopped after {settings.snooping_rounds} rounds "
-                             "with suspect observations left; raise "
-                             "adjustment.snooping_rounds")
+        layout, solved = _snooping(layout, solved, settings, solve, outliers, warnings)
+    state, lin, cov, iterations, _ = solved
     return AdjustmentResult(layout, state, cov, lin, settings, camera, reference, iterations,
                             len(observations), outliers, list(warnings))
+
+
+def _continued(initial, layout):
+    """Whether `initial` is an earlier AdjustmentResult with the same unknowns: a converged
+    solution of nearly the same problem (corrected observations, new start points), from
+    which Levenberg-Marquardt starts as Gauss-Newton instead of crawling down from the
+    damping of a cold start (4 iterations more on the 60-image block)."""
+    old = getattr(initial, "layout", None)
+    return (old is not None and old.estimated == layout.estimated
+            and old.interior == layout.interior and old.board_names == layout.board_names
+            and (old.flex is None) == (layout.flex is None))
+
+
+def _snooping(layout, solved, settings, solve, outliers, warnings):
+    """Data snooping rounds on a solution (state, lin, cov, iterations, damping): remove the
+    suspects (snooping.py), solve again from the last state with the last damping (removing
+    a few observations moves the solution little: one or two Gauss-Newton steps). Returns
+    the layout and solution at the end; appends to outliers and warnings."""
+    single_ray_ok = ~layout.point_free | layout.weighted
+    state, lin, cov, iterations, damping = solved
+    for _ in range(settings.snooping_rounds):
+        w = normalised_residuals(lin, cov).max(1)
+        chosen = removable(layout, select(layout, w, settings.critical_value),
+                           min_points(settings), single_ray_ok)
+        if not chosen.any():
+            break
+        outliers += [{"image": layout.images[layout.obs_image[i]],
+                      "id": layout.point_ids[layout.obs_point[i]],
+                      "normalized_residual": float(w[i])} for i in np.flatnonzero(chosen)]
+        layout = subset_layout(layout, ~chosen)
+        state, lin, cov, more, damping = solve(layout, state, damping)
+        iterations += more
+    else:
+        if (normalised_residuals(lin, cov).max(1) > settings.critical_value).any():
+            warnings.add(f"data snooping stopped after {settings.snooping_rounds} rounds "
+                         "with suspect observations left; raise adjustment.snooping_rounds")
+    return layout, (state, lin, cov, iterations, damping)

@@ -20,7 +20,12 @@ from pipeline.adjust.normal import Normals, linearise
 from pipeline.errors import ConvergenceError
 
 MAX_DAMPING = 1e12
+START_DAMPING = 1e-3  # a cold start (Marquardt's tau)
 MAX_RELATIVE_DECREASE = 1e-5
+# Damping below which a step is Gauss-Newton's for every direction the block determines (the
+# equilibrated reduced systems of the bench blocks have eigenvalues >= 1e-4), so the decrease
+# it predicts is the decrease still possible.
+GAUSS_NEWTON = 1e-6
 
 
 @dataclass(frozen=True)
@@ -29,7 +34,7 @@ class SolveInfo:
     converged: bool
     reason: str
     cost: float
-    damping: float = 1e-3  # the damping a next solve from this state can start with
+    damping: float  # the damping a next solve from this state can start with
 
 
 def _s0(layout, cost):
@@ -55,10 +60,10 @@ def _predicted_decrease(normals, damping, x_r, x_p):
     return float(gain + damping * (d_r @ x_r**2 + (d_p * x_p**2).sum()))
 
 
-def _trial(layout, state, normals, damping, free, cost, factors):
-    """(size, gain ratio, trial state, its linearisation) for one damping; None if singular.
-    factors: [the last Cholesky factor of S or None], reused for a large S (factor.py) and
-    replaced by each new one."""
+def _step(layout, state, normals, damping, free, factors):
+    """(dx_r, dx_p) of the damped normal equations; None if singular. factors: [the last
+    Cholesky factor of S or None], reused for a large S (factor.py) and replaced by each new
+    one."""
     try:
         reduced = normals.reduce(damping)
         factor = reduced.factor(null_space(layout, state)[0] if free else None,
@@ -70,35 +75,34 @@ def _trial(layout, state, normals, damping, free, cost, factors):
         factors[0] = factor
     if not (np.isfinite(x_r).all() and np.isfinite(x_p).all()):
         return None
-    x_p = np.where(layout.point_free[:, None], x_p, 0.0)
+    return x_r, np.where(layout.point_free[:, None], x_p, 0.0)
+
+
+def _trial(layout, state, x_r, x_p, free):
+    """The state after the step and its linearisation."""
     trial = state.updated(layout, x_r, x_p)
     if free:
         trial = to_start_values(layout, trial)
-    trial_lin = linearise(layout, trial)
-    predicted = _predicted_decrease(normals, damping, x_r, x_p)
-    ratio = (cost - trial_lin.cost) / predicted if predicted > 0 else -1.0
-    return _step_size(normals, layout, x_r, x_p, cost), ratio, trial, trial_lin
+    return trial, linearise(layout, trial)
 
 
-def _decrease_ahead(decrease, last, ratio):
-    """The decrease of vTPv still to come after a step that lowered it by `decrease`, the one
-    before by `last`, if the decreases go on shrinking at that rate (a geometric tail: linear
-    convergence; Gauss-Newton near the solution converges faster). inf when the rate is above
-    1/2 or the step's gain ratio shows the quadratic model poor (1 +- 1/4), so that only a
-    well-modelled, fast contraction ends the iteration without one more step to confirm it."""
-    if not last or abs(ratio - 1.0) > 0.25:
-        return np.inf
-    rate = decrease / last
-    return decrease * rate / (1.0 - rate) if rate <= 0.5 else np.inf
+def _negligible(cost, layout, tolerance):
+    """A decrease of vTPv below this is no change of the fit: min(tolerance^2 s0^2, 1e-5)
+    of vTPv (module docstring)."""
+    return min(tolerance**2 * _s0(layout, cost) ** 2, MAX_RELATIVE_DECREASE) * cost
 
 
-def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4, damping=1e-3):
+def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4,
+                        damping=START_DAMPING):
     """Iterate to convergence; returns (state, linearisation, normals, SolveInfo).
 
     The damping follows Nielsen (1999): after a step with gain ratio rho (actual over
     predicted decrease) it is scaled by max(1/10, 1 - (2 rho - 1)^3) (Nielsen: 1/3; 1/10
     reaches Gauss-Newton sooner on well-posed blocks), after a failure raised by a factor
-    that doubles each time. Raises ConvergenceError with its reason when the
+    that doubles each time. `damping` is the start (SolveInfo.damping of a solve this one
+    continues). A step that the linear model predicts to change the fit negligibly while the
+    damping is at most GAUSS_NEWTON is not taken: the state is converged as it is, without
+    an iteration that only confirms it. Raises ConvergenceError with its reason when the
     iteration limit is reached or no damping makes the cost decrease.
     """
     free = layout.datum_defect > 0
@@ -110,16 +114,22 @@ def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4, dampin
         raise ConvergenceError(
             f"image {layout.images[layout.obs_image[bad]]}: point "
             f"{layout.point_ids[layout.obs_point[bad]]} cannot be imaged from the start values")
-    cost, size, factors, last = lin.cost, np.inf, [None], None
+    cost, size, factors = lin.cost, np.inf, [None]
     for iteration in range(1, max_iterations + 1):
         normals = Normals(layout, lin)
         if iteration == 1:
             normals.check_points_determined()
         raise_by = 2.0
         while True:
-            outcome = _trial(layout, state, normals, damping, free, cost, factors)
-            if outcome is not None:
-                size, ratio, trial, trial_lin = outcome
+            step = _step(layout, state, normals, damping, free, factors)
+            if step is not None:
+                x_r, x_p = step
+                size = _step_size(normals, layout, x_r, x_p, cost)
+                predicted = _predicted_decrease(normals, damping, x_r, x_p)
+                if damping <= GAUSS_NEWTON and predicted <= _negligible(cost, layout, tolerance):
+                    return state, lin, normals, SolveInfo(iteration - 1, True, "cost", cost,
+                                                          damping)
+                trial, trial_lin = _trial(layout, state, x_r, x_p, free)
                 if trial_lin.cost <= cost:
                     break
                 if size < tolerance:  # no better point within rounding: done
@@ -133,13 +143,11 @@ def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4, dampin
                     "the residuals); check the start values, the camera model or the "
                     "observations")
         decrease = cost - trial_lin.cost
+        ratio = decrease / predicted if predicted > 0 else -1.0
         state, lin, cost = trial, trial_lin, trial_lin.cost
         # A small decrease means convergence only for a nearly Gauss-Newton step; a heavily
         # damped step is small because of the damping.
-        relative = min(tolerance**2 * _s0(layout, cost) ** 2, MAX_RELATIVE_DECREASE)
-        ahead = _decrease_ahead(decrease, last, ratio) if raise_by == 2.0 else np.inf
-        flat = damping <= 1.0 and min(decrease, ahead) <= relative * cost
-        last = decrease
+        flat = damping <= 1.0 and decrease <= _negligible(cost, layout, tolerance)
         damping = max(damping * max(0.1, 1.0 - (2.0 * ratio - 1.0) ** 3), 1e-12)
         if size < tolerance or flat:
             reason = "step" if size < tolerance else "cost"

@@ -9,6 +9,7 @@ reference points, collinear control, NaN, duplicates and missing redundancy are 
 
 import logging
 import math
+from itertools import repeat
 
 import numpy as np
 
@@ -24,9 +25,10 @@ from pipeline.orient.resection import forward_intersection
 
 log = logging.getLogger(__name__)
 START_THRESHOLD = 0.05  # RANSAC gate of the start resections, of the sensor diagonal
-# The start resections are refined on at most this many inliers: the bundle re-estimates
-# every exterior anyway, and a pose from 300 points is far inside its convergence range.
-START_REFINE_POINTS = 300
+# The start resections use at most this many points per image, spread over the sensor
+# (RANSAC, refinement, inliers; resect_many.py): the bundle re-estimates every exterior
+# anyway, and a pose from 100 well-spread points is far inside its convergence range.
+START_POINTS = 100
 # ... and only to a relative decrease of the cost of 1e-6: the bundle refines them anyway.
 START_REFINE_TOL = 1e-6
 
@@ -100,7 +102,7 @@ def _images(obs, settings):
 
 def _codes(keys, index):
     """(N,) int array of index[key] for each key, -1 where absent."""
-    return np.fromiter((index.get(k, -1) for k in keys), np.int64, len(keys))
+    return np.fromiter(map(index.get, keys, repeat(-1)), np.int64, len(keys))
 
 
 def _start_exteriors(uv, img_code, ref_code, usable, reference, names, camera, initial, rng,
@@ -117,7 +119,7 @@ def _start_exteriors(uv, img_code, ref_code, usable, reference, names, camera, i
     sizes = np.array([bounds[a + 1] - bounds[a] for a in todo], int)
     found = dict(zip(todo, resect_many(uv[mine], reference.xyz_m[ref_code[mine]],
                                        np.concatenate([[0], np.cumsum(sizes)]), camera, rng,
-                                       gate, START_REFINE_POINTS, START_REFINE_TOL)))
+                                       gate, START_POINTS, START_REFINE_TOL)))
     exteriors = {}
     for a, name in enumerate(names):
         if given[a]:
@@ -142,10 +144,8 @@ def prepare(observations, reference, camera_cfg, settings, initial=None, rng=Non
     obs = observations
     # Names as integer codes once; everything below is array work.
     img_code = _codes(obs.images, {n: a for a, n in enumerate(names)})
-    id_index = {}
-    pid_code = np.fromiter((id_index.setdefault(i, len(id_index)) for i in obs.ids), np.int64,
-                           len(obs))
-    all_ids = list(id_index)
+    all_ids = list(dict.fromkeys(obs.ids))  # first-seen order
+    pid_code = _codes(obs.ids, dict(zip(all_ids, range(len(all_ids)))))
     _check_duplicates(obs, img_code * len(all_ids) + pid_code)
     ref_code = _codes(all_ids, reference.index())[pid_code]  # one look-up per point
     point_ref = np.full(len(all_ids), -1)

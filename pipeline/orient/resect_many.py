@@ -112,13 +112,76 @@ def _errors(camera, uv, points, image, rotation, centre):
     return np.where(valid, np.linalg.norm(camera.mm_to_px(xy) - uv, axis=-1), np.inf)
 
 
-def resect_many(uv_px, points_obj_m, bounds, camera, rng, threshold_px, max_refine, refine_tol):
+SPREAD_GRID = 8  # cells per sensor side for the choice of well-spread points
+FIRST_TRIALS = 16  # RANSAC trials per batch: a clean image needs one batch (MSAC adaptive)
+
+
+def spread_subset(uv_px, image, n_images, size, max_points, rng):
+    """Rows of at most `max_points` points per image, spread over the sensor: one random point
+    from every occupied cell of an SPREAD_GRID x SPREAD_GRID grid, then a second from each,
+    and so on (in random order within a round). All rows where an image has fewer."""
+    cell = np.clip((uv_px / np.asarray(size, float) * SPREAD_GRID).astype(int), 0,
+                   SPREAD_GRID - 1)
+    key = (image * SPREAD_GRID + cell[:, 1]) * SPREAD_GRID + cell[:, 0]
+    order = _shuffled_sort(key, rng)
+    sorted_key = key[order]
+    rank = np.empty(len(key), int)  # 0 for one point per cell, 1 for the next...
+    rank[order] = np.arange(len(key)) - np.searchsorted(sorted_key, sorted_key)
+    order = _shuffled_sort(image * (rank.max(initial=0) + 1) + rank, rng)
+    start = np.searchsorted(image[order], np.arange(n_images))
+    position = np.arange(len(order)) - start[image[order]]
+    return np.sort(order[position < max_points])
+
+
+def _shuffled_sort(key, rng):
+    """Indices that sort the integer `key`, in random order among equal keys."""
+    perm = rng.permutation(len(key))
+    return perm[np.argsort(key[perm], kind="stable")]
+
+
+def resect_many(uv_px, points_obj_m, bounds, camera, rng, threshold_px, max_points, refine_tol):
     """robust_resection of each image's points uv_px[bounds[a]:bounds[a + 1]] (with their
-    object points), the least squares of all images at once. Returns [ResectionEstimate]."""
+    object points), the least squares of all images at once. Each image is resected on at
+    most `max_points` of its points, spread over the sensor (spread_subset; None: all): RANSAC,
+    refinement and re-selection of inliers, as robust_resection does on all of them; its
+    inliers are then all its points within threshold_px of that pose. Returns
+    [ResectionEstimate]."""
+    n = len(bounds) - 1
+    image = np.repeat(np.arange(n), np.diff(bounds))
+    rows = np.arange(len(uv_px)) if max_points is None else spread_subset(
+        uv_px, image, n, (camera.width_px, camera.height_px), max_points, rng)
+    sub = np.searchsorted(rows, bounds)
+    found = _resect_subset(uv_px[rows], points_obj_m[rows], sub, camera, rng, threshold_px,
+                           refine_tol)
+    good = [a for a in range(n) if found[a].ok]
+    if not good:
+        return found
+    sizes = np.array([bounds[a + 1] - bounds[a] for a in good])
+    every = np.concatenate([np.arange(bounds[a], bounds[a + 1]) for a in good])
+    rotation = np.array([found[a].rotation for a in good])
+    centre = np.array([found[a].exterior[:3] for a in good])
+    err = _errors(camera, uv_px[every], points_obj_m[every], np.repeat(np.arange(len(good)),
+                                                                       sizes),
+                  rotation, centre)
+    finite = np.isfinite(uv_px[every]).all(1) & np.isfinite(points_obj_m[every]).all(1)
+    inlier = finite & camera.unproject_px(uv_px[every])[1] & (err < threshold_px)
+    ends = np.cumsum(sizes)
+    for j, a in enumerate(good):
+        mask, e = inlier[ends[j] - sizes[j]:ends[j]], err[ends[j] - sizes[j]:ends[j]]
+        if mask.sum() < 4:  # the subset's pose fails the rest: keep the subset's verdict
+            mask = np.zeros(sizes[j], bool)
+            mask[rows[sub[a]:sub[a + 1]] - bounds[a]] = found[a].inliers
+        found[a] = _estimate(rotation[j], centre[j], mask, e)
+    return found
+
+
+def _resect_subset(uv_px, points_obj_m, bounds, camera, rng, threshold_px, refine_tol):
+    """resect_many on the given points themselves (all of them)."""
     n = len(bounds) - 1
     rays, model_ok = camera.unproject_px(uv_px)
     found = [ransac(uv_px[s:e], points_obj_m[s:e], camera, rng, threshold_px,
-                    rays=(rays[s:e], model_ok[s:e])) for s, e in zip(bounds[:-1], bounds[1:])]
+                    rays=(rays[s:e], model_ok[s:e]), batch=FIRST_TRIALS)
+             for s, e in zip(bounds[:-1], bounds[1:])]
     out = [f if isinstance(f, ResectionEstimate) else None for f in found]
     todo = [a for a in range(n) if out[a] is None]
     rotation = np.array([found[a][0][0] for a in todo]).reshape(-1, 3, 3)
@@ -127,15 +190,10 @@ def resect_many(uv_px, points_obj_m, bounds, camera, rng, threshold_px, max_refi
     usable = {a: found[a][2] for a in todo}
     err = {}
     for _ in range(2):  # refine, then re-select inliers with the better pose
-        rows, image = [], []
-        for k, a in enumerate(todo):
-            fit = np.flatnonzero(inliers[a])
-            if max_refine is not None and len(fit) > max_refine:
-                fit = np.sort(rng.choice(fit, max_refine, replace=False))
-            rows.append(bounds[a] + fit)
-            image.append(np.full(len(fit), k))
-        rows, image = np.concatenate(rows + [[]]).astype(int), np.concatenate(image + [[]])
-        rotation, centre, _, ok = refine_many(uv_px[rows], points_obj_m[rows], image.astype(int),
+        rows = [bounds[a] + np.flatnonzero(inliers[a]) for a in todo]
+        image = np.repeat(np.arange(len(todo)), [len(r) for r in rows])
+        rows = np.concatenate(rows + [[]]).astype(int)
+        rotation, centre, _, ok = refine_many(uv_px[rows], points_obj_m[rows], image,
                                               rotation, centre, camera, tol=refine_tol)
         again = []
         for k, a in enumerate(todo):

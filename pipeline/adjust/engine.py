@@ -63,12 +63,14 @@ def _stage_one_points(layout, rng):
 
 
 def _first_stage(layout, state, settings):
-    """Start values of the camera: from the nominal camera, first estimate only c, x0, y0 (one
-    common set), then everything. Distortion and per-image parameters, freed at once far from
-    the solution, make the iteration crawl along their correlations (c 20 % off, 4 images,
-    per-image interior took 140 iterations instead of 20). Only start values are needed, so
-    the first stage stops at 1 % of the precision and, on a large block, uses a sample of the
-    points; if it fails it changes nothing."""
+    """(state, iterations, damping) to start the main solve from: from the nominal camera,
+    first estimate only c, x0, y0 (one common set), then everything. Distortion and
+    per-image parameters, freed at once far from the solution, make the iteration crawl along
+    their correlations (c 20 % off, 4 images, per-image interior took 140 iterations instead
+    of 20). Only start values are needed, so the first stage stops at 1 % of the precision;
+    on a large block it runs on a sample of the points, and there everything is estimated
+    on the sample as well (continuing with its damping), so that the whole block starts next
+    to its solution with Gauss-Newton's damping; if a stage fails it changes nothing."""
     first = tuple(n for n in STAGE_ONE if n in layout.estimated)
     if not first or (first == layout.estimated and layout.interior == "common"):
         return state, 0, START_DAMPING
@@ -84,20 +86,18 @@ def _first_stage(layout, state, settings):
     except ConvergenceError:
         return state, 0, START_DAMPING
     iterations, damping = info.iterations, START_DAMPING
-    if sample is not None:
-        try:
-            more, _, _, more_info = levenberg_marquardt(
-                with_parameters(stage, layout.estimated, layout.interior), solved,
-                settings.max_iterations, max(settings.tolerance, 1e-2), info.damping)
-            solved, iterations = more, iterations + more_info.iterations
-            damping = more_info.damping
-        except ConvergenceError:
-            pass
-    if sample is not None:
-        points = state.points.copy()
-        points[sample] = solved.points
-        solved = replace(solved, points=points)
-    return solved, iterations, damping
+    if sample is None:
+        return solved, iterations, damping
+    try:
+        more, _, _, info = levenberg_marquardt(
+            with_parameters(stage, layout.estimated, layout.interior), solved,
+            settings.max_iterations, max(settings.tolerance, 1e-2), info.damping)
+        solved, iterations, damping = more, iterations + info.iterations, info.damping
+    except ConvergenceError:
+        pass
+    points = state.points.copy()
+    points[sample] = solved.points
+    return replace(solved, points=points), iterations, damping
 
 
 def _flat_stage(layout, state, settings, iterations):

@@ -8,7 +8,9 @@ The iteration has converged when the largest such change is below `tolerance`, o
 nearly undamped step lowers vTPv by less than the fraction min(tolerance^2 s0^2, 1e-5) of its
 value. The fraction grows with s0 for models that fit badly: with large residuals
 Gauss-Newton converges only linearly and would crawl on for many iterations that change
-nothing reported (1e-5 of vTPv is 5e-6 of sigma0).
+nothing reported (1e-5 of vTPv is 5e-6 of sigma0). A nearly Gauss-Newton step that the
+linear model predicts to lower vTPv by less than that fraction is not taken at all: the
+iteration ends before it instead of spending one more linearisation to confirm it.
 """
 
 from dataclasses import dataclass

@@ -1,6 +1,9 @@
 """Baarda's data snooping finds injected gross errors and leaves good observations alone."""
 
+import dataclasses
+
 import numpy as np
+import pytest
 
 from pipeline.adjust import adjust
 from pipeline.config import AdjustmentConfig
@@ -56,3 +59,22 @@ def test_snooping_rounds_limit_is_reported():
     result = adjust(obs, block.reference, block.camera, settings)
     assert 0 < len(result.outliers) < 5
     assert any("snooping_rounds" in w for w in result.warnings)
+
+
+def test_rounds_continue_from_the_last_solution():
+    """Each round re-solves from the last state and damping (a Gauss-Newton step or so per
+    round, not a cold start), and ends at the solution of the observations it kept."""
+    rng = np.random.default_rng(21)
+    block = room_block(rng, noise_px=0.07, n_points=160)
+    obs, bad = with_gross_errors(block, rng, 5, 3.0, 20.0)
+    settings = AdjustmentConfig(sigma_px=0.1)
+    result = adjust(obs, block.reference, block.camera, settings)
+    plain = dataclasses.replace(settings, outlier_rejection=False)
+    kept = adjust(obs.subset(result.used), block.reference, block.camera, plain)
+    assert set(result.removed) == bad
+    assert result.iterations <= kept.iterations + len(result.outliers)
+    assert result.sigma0_px == pytest.approx(kept.sigma0_px, rel=1e-7)
+    std = result._std()[6 * len(result.images):]
+    est = result.layout.est_index
+    diff = np.abs(result.state.params[0, est] - kept.state.params[0, est])
+    assert (diff < 1e-2 * std).all()

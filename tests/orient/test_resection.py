@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from pipeline.camera import Camera, rotation_matrix
-from pipeline.orient.resect_many import resect_many
+from pipeline.orient.resect_many import resect_many, spread_subset
 from pipeline.orient.resection import forward_intersection, p3p, refine_exterior, robust_resection
 from tests.blocks import TRUTH_PARAMS, room_block
 
@@ -111,3 +111,26 @@ def test_resect_many_is_robust_resection_for_every_image():
         assert np.abs(est.exterior[:3] - block.exteriors[j, :3]).max() < 5e-3
         assert np.abs(est.exterior[:3] - alone.exterior[:3]).max() < 2e-3  # other 40 points
         assert np.abs(est.rotation - alone.rotation).max() < 2e-3
+
+
+def test_spread_subset_takes_cells_in_rounds():
+    """At most max_points per image, all of a smaller image; an image's points are taken one
+    per occupied 8 x 8 cell before any cell gives a second (so clusters do not dominate)."""
+    rng = np.random.default_rng(2)
+    size = np.array([4500, 3000])
+    cluster = rng.uniform(0, 300, (400, 2))  # one corner crowded
+    uv = np.concatenate([cluster, rng.uniform(0, 1, (100, 2)) * size,  # image 0
+                         rng.uniform(0, 1, (30, 2)) * size,  # image 1: fewer than the limit
+                         rng.uniform(0, 1, (500, 2)) * size])  # image 2
+    image = np.repeat([0, 1, 2], [500, 30, 500])
+    rows = spread_subset(uv, image, 3, size, 60, rng)
+    assert np.all(np.diff(rows) > 0)
+    np.testing.assert_array_equal(np.bincount(image[rows], minlength=3), [60, 30, 60])
+    cell = np.minimum((uv / size * 8).astype(int), 7)
+    key = (image * 8 + cell[:, 1]) * 8 + cell[:, 0]
+    for a in (0, 2):
+        mine = image == a
+        taken = np.bincount(key[rows][image[rows] == a], minlength=192)
+        left = np.bincount(key[mine], minlength=192) - taken
+        assert taken[left > 0].min(initial=taken.max()) >= taken.max() - 1
+    assert (np.bincount(key[rows][image[rows] == 0], minlength=192) <= 2).all()

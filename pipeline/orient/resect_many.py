@@ -13,7 +13,8 @@ import numpy as np
 from pipeline.camera import project
 from pipeline.orient.damped import MAX_DAMPING
 from pipeline.orient.geometry import camera_points, linearise, rotation_from_vector
-from pipeline.orient.resection import ResectionEstimate, _exterior, _failed, ransac
+from pipeline.orient.ransac_many import ransac_many
+from pipeline.orient.resection import ResectionEstimate, _exterior, _failed
 
 
 def _by_image(image, values, n):
@@ -113,7 +114,6 @@ def _errors(camera, uv, points, image, rotation, centre):
 
 
 SPREAD_GRID = 8  # cells per sensor side for the choice of well-spread points
-FIRST_TRIALS = 16  # RANSAC trials per batch: a clean image needs one batch (MSAC adaptive)
 
 
 def spread_subset(uv_px, image, n_images, size, max_points, rng):
@@ -178,10 +178,8 @@ def resect_many(uv_px, points_obj_m, bounds, camera, rng, threshold_px, max_poin
 def _resect_subset(uv_px, points_obj_m, bounds, camera, rng, threshold_px, refine_tol):
     """resect_many on the given points themselves (all of them)."""
     n = len(bounds) - 1
-    rays, model_ok = camera.unproject_px(uv_px)
-    found = [ransac(uv_px[s:e], points_obj_m[s:e], camera, rng, threshold_px,
-                    rays=(rays[s:e], model_ok[s:e]), batch=FIRST_TRIALS)
-             for s, e in zip(bounds[:-1], bounds[1:])]
+    found = ransac_many(uv_px, points_obj_m, bounds, camera, rng, threshold_px,
+                        camera.unproject_px(uv_px))
     out = [f if isinstance(f, ResectionEstimate) else None for f in found]
     todo = [a for a in range(n) if out[a] is None]
     rotation = np.array([found[a][0][0] for a in todo]).reshape(-1, 3, 3)

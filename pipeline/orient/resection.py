@@ -118,11 +118,10 @@ def _samples(rng, candidates, count):
 
 
 def ransac(uv, points, camera, rng, threshold_px=10.0, max_trials=500, confidence=0.999,
-           rays=None, batch=BATCH):
+           rays=None):
     """The RANSAC stage of robust_resection on float arrays uv (N, 2), points (N, 3):
     ((rotation, centre) of the best pose, inliers (N,), usable (N,)) or a failed
-    ResectionEstimate. rays: (unit rays, valid) of uv if already computed; batch: minimal
-    sets drawn and scored at once (the trial count adapts in steps of it)."""
+    ResectionEstimate. rays: (unit rays, valid) of uv if already computed."""
     n = len(uv)
     if len(points) != n:
         return _failed(n, f"{n} image points but {len(points)} object points")
@@ -136,7 +135,7 @@ def ransac(uv, points, camera, rng, threshold_px=10.0, max_trials=500, confidenc
     score = usable if len(usable) <= SCORED else rng.choice(usable, SCORED, replace=False)
     best_cost, best, needed, trials = np.inf, None, max_trials, 0
     while trials < min(needed, max_trials):
-        count = min(batch, max_trials - trials)
+        count = min(BATCH, max_trials - trials)
         trials += count
         pick = _samples(rng, usable, count)
         rot, centre, ok = p3p(rays[pick], points[pick])

@@ -4,8 +4,15 @@ import numpy as np
 import pytest
 
 from pipeline.camera import Camera, rotation_matrix
+from pipeline.orient.ransac_many import ransac_many
 from pipeline.orient.resect_many import resect_many, spread_subset
-from pipeline.orient.resection import forward_intersection, p3p, refine_exterior, robust_resection
+from pipeline.orient.resection import (
+    ResectionEstimate,
+    forward_intersection,
+    p3p,
+    refine_exterior,
+    robust_resection,
+)
 from tests.blocks import TRUTH_PARAMS, room_block
 
 
@@ -134,3 +141,32 @@ def test_spread_subset_takes_cells_in_rounds():
         left = np.bincount(key[mine], minlength=192) - taken
         assert taken[left > 0].min(initial=taken.max()) >= taken.max() - 1
     assert (np.bincount(key[rows][image[rows] == 0], minlength=192) <= 2).all()
+
+
+def test_ransac_many_settles_clean_images_at_once_and_hands_the_rest_to_ransac():
+    """Clean images, one with 45 % gross errors (needs more than one batch: ransac's loop)
+    and one with 3 points (ransac's failure): each pose within the minimal sets' precision
+    of the truth, no gross error among the inliers."""
+    rng = np.random.default_rng(12)
+    block = room_block(rng, noise_px=0.2)
+    uvs, pts, bad = [], [], []
+    for j in range(len(block.image_names)):
+        uv, points = image_data(block, j)
+        uv = uv.copy()
+        out = rng.choice(len(uv), int(0.45 * len(uv)) if j == 4 else 0, replace=False)
+        uv[out] += rng.uniform(100, 300, (len(out), 2)) * rng.choice([-1, 1], (len(out), 2))
+        uvs.append(uv), pts.append(points), bad.append(out)
+    uvs[7], pts[7] = uvs[7][:3], pts[7][:3]
+    uv, points = np.concatenate(uvs), np.concatenate(pts)
+    bounds = np.concatenate([[0], np.cumsum([len(u) for u in uvs])])
+    found = ransac_many(uv, points, bounds, camera(), np.random.default_rng(0), 10.0,
+                        camera().unproject_px(uv))
+    assert isinstance(found[7], ResectionEstimate) and "at least 4" in found[7].message
+    for j, f in enumerate(found):
+        if j == 7:
+            continue
+        (rot, centre), inliers, usable = f
+        assert usable.all() and not inliers[bad[j]].any()
+        assert inliers.sum() >= len(uvs[j]) - len(bad[j]) - 3
+        assert np.abs(centre - block.exteriors[j, :3]).max() < 0.05
+        assert np.abs(rot - rotation_matrix(block.exteriors[j, 3:])).max() < 0.02

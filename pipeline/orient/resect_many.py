@@ -153,6 +153,9 @@ def resect_many(uv_px, points_obj_m, bounds, camera, rng, threshold_px, max_poin
     sub = np.searchsorted(rows, bounds)
     found = _resect_subset(uv_px[rows], points_obj_m[rows], sub, camera, rng, threshold_px,
                            refine_tol)
+    for a in range(n):  # a failure's mask over all of the image's points
+        if not found[a].ok:
+            found[a] = _failed(bounds[a + 1] - bounds[a], found[a].message)
     good = [a for a in range(n) if found[a].ok]
     if not good:
         return found
@@ -164,7 +167,7 @@ def resect_many(uv_px, points_obj_m, bounds, camera, rng, threshold_px, max_poin
                                                                        sizes),
                   rotation, centre)
     finite = np.isfinite(uv_px[every]).all(1) & np.isfinite(points_obj_m[every]).all(1)
-    inlier = finite & camera.unproject_px(uv_px[every])[1] & (err < threshold_px)
+    inlier = finite & (err < threshold_px)  # err is inf where the model cannot image it
     ends = np.cumsum(sizes)
     for j, a in enumerate(good):
         mask, e = inlier[ends[j] - sizes[j]:ends[j]], err[ends[j] - sizes[j]:ends[j]]

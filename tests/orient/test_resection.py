@@ -108,6 +108,7 @@ def test_resect_many_is_robust_resection_for_every_image():
     found = resect_many(np.concatenate(uvs), np.concatenate(pts), bounds, camera(),
                         np.random.default_rng(0), 3.0, 40, 1e-12)
     assert not found[3].ok and "collinear" in found[3].message
+    assert [len(f.inliers) for f in found] == [len(u) for u in uvs]
     del found[3], uvs[3], pts[3]
     for j, est in enumerate(found):
         alone = robust_resection(uvs[j], pts[j], camera(), rng=np.random.default_rng(0),

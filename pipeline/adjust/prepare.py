@@ -247,12 +247,12 @@ def _check_coincident(reference, pick):
     (within 0.1 mm): a typo that would make one of them a gross error of object space."""
     if len(pick) < 2:
         return
-    _, inverse, counts = np.unique(np.round(reference.xyz_m[pick] / 1e-4), axis=0,
-                                   return_inverse=True, return_counts=True)
-    group = np.flatnonzero(counts[inverse.ravel()] > 1)
-    if len(group):
-        first = inverse.ravel()[group[0]]
-        same = [reference.ids[pick[i]] for i in group if inverse.ravel()[i] == first]
+    key = np.round(reference.xyz_m[pick] / 1e-4)
+    order = np.lexsort(key.T[::-1])  # a sort of rows (np.unique(axis=0) is several x slower)
+    equal = (key[order[1:]] == key[order[:-1]]).all(1)
+    if equal.any():
+        first = min(order[1:][equal].min(), order[:-1][equal].min())
+        same = [reference.ids[pick[i]] for i in np.flatnonzero((key == key[first]).all(1))]
         raise InputError(f"reference points {', '.join(same)} have the same coordinates; "
                          "fix reference.csv")
 

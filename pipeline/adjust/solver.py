@@ -121,14 +121,14 @@ def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4,
         normals = Normals(layout, lin)
         if iteration == 1:
             normals.check_points_determined()
-        raise_by = 2.0
+        raise_by, negligible = 2.0, _negligible(cost, layout, tolerance)
         while True:
             step = _step(layout, state, normals, damping, free, factors)
             if step is not None:
                 x_r, x_p = step
                 size = _step_size(normals, layout, x_r, x_p, cost)
                 predicted = _predicted_decrease(normals, damping, x_r, x_p)
-                if damping <= GAUSS_NEWTON and predicted <= _negligible(cost, layout, tolerance):
+                if damping <= GAUSS_NEWTON and abs(predicted) <= negligible:  # converged
                     return state, lin, normals, SolveInfo(iteration - 1, True, "cost", cost,
                                                           damping)
                 trial, trial_lin = _trial(layout, state, x_r, x_p, free)

@@ -6,6 +6,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from pipeline.adjust import flex as board_flex
+from pipeline.adjust.factor import LARGE_SYSTEM
 from pipeline.adjust.normal import linearise
 from pipeline.adjust.prepare import min_points, prepare
 from pipeline.adjust.problem import point_subset, subset_layout, with_parameters
@@ -86,8 +87,12 @@ def _first_stage(layout, state, settings):
     except ConvergenceError:
         return state, 0, START_DAMPING
     iterations, damping = info.iterations, START_DAMPING
-    if sample is None:
-        return solved, iterations, damping
+    if sample is None or layout.n_reduced >= LARGE_SYSTEM:
+        # The second stage on the sample pays off while a step's cost is the observations'
+        # (60 images: 2 steps of the whole block instead of 6); from LARGE_SYSTEM unknowns
+        # the factorisation of S dominates, as costly on the sample as on the whole block
+        # (400 images, 60,000 observations: a quarter slower with it than without).
+        return _with_points(state, solved, sample), iterations, damping
     try:
         more, _, _, info = levenberg_marquardt(
             with_parameters(stage, layout.estimated, layout.interior), solved,
@@ -95,9 +100,16 @@ def _first_stage(layout, state, settings):
         solved, iterations, damping = more, iterations + info.iterations, info.damping
     except ConvergenceError:
         pass
+    return _with_points(state, solved, sample), iterations, damping
+
+
+def _with_points(state, solved, sample):
+    """`solved` with all the points of `state`, those of the sample (indices) as solved."""
+    if sample is None:
+        return solved
     points = state.points.copy()
     points[sample] = solved.points
-    return replace(solved, points=points), iterations, damping
+    return replace(solved, points=points)
 
 
 def _flat_stage(layout, state, settings, iterations):

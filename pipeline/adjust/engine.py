@@ -3,7 +3,6 @@
 from dataclasses import replace
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from pipeline.adjust import flex as board_flex
 from pipeline.adjust.normal import linearise
@@ -14,6 +13,7 @@ from pipeline.adjust.rigid import attach
 from pipeline.adjust.snooping import removable, select
 from pipeline.adjust.solver import levenberg_marquardt
 from pipeline.adjust.statistics import covariance, normalised_residuals
+from pipeline.adjust.threads import blas_limit
 from pipeline.errors import ConvergenceError
 
 STAGE_ONE = ("c", "x0", "y0")
@@ -144,7 +144,7 @@ def adjust(observations, reference, camera, settings, initial=None, boards=None,
     # BLAS single-threaded: the dense systems here are small, and a multi-threaded OpenBLAS
     # on busy cores spins (one 370 x 370 Cholesky measured 1 s instead of 1 ms); only the
     # factorisation of a large reduced system takes 2 threads (factor.blas_threads).
-    with threadpool_limits(limits=1, user_api="blas"):
+    with blas_limit(1):
         return _adjust(observations, reference, camera, settings, initial, boards, flex)
 
 

@@ -16,7 +16,8 @@ conjugate gradients preconditioned by an earlier factor.
 import os
 
 import numpy as np
-from threadpoolctl import threadpool_limits
+
+from pipeline.adjust.threads import blas_limit
 
 LARGE_SYSTEM = 2000  # from this size of S: scipy's Cholesky, 2 BLAS threads, factor reuse
 REUSE_ITERATIONS = 25
@@ -106,7 +107,7 @@ class Factor:
         if self.large:
             from scipy.linalg import cho_factor  # see the module docstring
 
-            with threadpool_limits(limits=blas_threads(self.n), user_api="blas"):
+            with blas_limit(blas_threads(self.n)):
                 self.lower = cho_factor(self.scaled, lower=True, overwrite_a=True,
                                         check_finite=False)
             self.scaled = None  # overwritten by the factor
@@ -150,7 +151,7 @@ class Factor:
         else:
             from scipy.linalg import lapack
 
-            with threadpool_limits(limits=blas_threads(self.n), user_api="blas"):
+            with blas_limit(blas_threads(self.n)):
                 inv, info = lapack.dpotri(self.lower[0], lower=1)
             if info != 0:
                 raise np.linalg.LinAlgError("inverse of the factor failed")

@@ -5,15 +5,15 @@ from dataclasses import replace
 import numpy as np
 
 from pipeline.adjust import flex as board_flex
+from pipeline.adjust import snooping
 from pipeline.adjust.factor import LARGE_SYSTEM
 from pipeline.adjust.normal import linearise
 from pipeline.adjust.prepare import min_points, prepare
 from pipeline.adjust.problem import point_subset, subset_layout, with_parameters
 from pipeline.adjust.results import AdjustmentResult
 from pipeline.adjust.rigid import attach
-from pipeline.adjust.snooping import removable, select
 from pipeline.adjust.solver import GAUSS_NEWTON, START_DAMPING, levenberg_marquardt
-from pipeline.adjust.statistics import covariance, normalised_residuals
+from pipeline.adjust.statistics import covariance
 from pipeline.adjust.threads import blas_limit
 from pipeline.errors import ConvergenceError
 
@@ -138,7 +138,7 @@ def _screen_gross_errors(layout, state, settings):
     residual = np.hypot(*linearise(layout, state).residual_px.T)
     limit = max(10 * 1.4826 * float(np.median(residual)), GROSS_FLOOR_PX)
     single_ray_ok = ~layout.point_free | layout.weighted
-    gross = removable(layout, residual > limit, min_points(settings), single_ray_ok)
+    gross = snooping.removable(layout, residual > limit, min_points(settings), single_ray_ok)
     if not gross.any():
         raise ConvergenceError(f"no convergence within adjustment.max_iterations = "
                                f"{settings.max_iterations}, and no gross error above "
@@ -215,7 +215,7 @@ def _adjust(observations, reference, camera, settings, initial, boards=None, fle
         outliers += removed
         solved = staged(layout)
     if settings.outlier_rejection:
-        layout, solved = _snooping(layout, solved, settings, solve, outliers, warnings)
+        layout, solved = snooping.rounds(layout, solved, settings, solve, outliers, warnings)
     state, lin, cov, iterations, _ = solved
     return AdjustmentResult(layout, state, cov, lin, settings, camera, reference, iterations,
                             len(observations), outliers, list(warnings))
@@ -231,28 +231,3 @@ def _continued(initial, layout):
             and old.interior == layout.interior and old.board_names == layout.board_names
             and (old.flex is None) == (layout.flex is None))
 
-
-def _snooping(layout, solved, settings, solve, outliers, warnings):
-    """Data snooping rounds on a solution (state, lin, cov, iterations, damping): remove the
-    suspects (snooping.py), solve again from the last state with the last damping (removing
-    a few observations moves the solution little: one or two Gauss-Newton steps). Returns
-    the layout and solution at the end; appends to outliers and warnings."""
-    single_ray_ok = ~layout.point_free | layout.weighted
-    state, lin, cov, iterations, damping = solved
-    for _ in range(settings.snooping_rounds):
-        w = normalised_residuals(lin, cov).max(1)
-        chosen = removable(layout, select(layout, w, settings.critical_value),
-                           min_points(settings), single_ray_ok)
-        if not chosen.any():
-            break
-        outliers += [{"image": layout.images[layout.obs_image[i]],
-                      "id": layout.point_ids[layout.obs_point[i]],
-                      "normalized_residual": float(w[i])} for i in np.flatnonzero(chosen)]
-        layout = subset_layout(layout, ~chosen)
-        state, lin, cov, more, damping = solve(layout, state, damping)
-        iterations += more
-    else:
-        if (normalised_residuals(lin, cov).max(1) > settings.critical_value).any():
-            warnings.add(f"data snooping stopped after {settings.snooping_rounds} rounds "
-                         "with suspect observations left; raise adjustment.snooping_rounds")
-    return layout, (state, lin, cov, iterations, damping)

@@ -15,6 +15,10 @@ back to normal).
 
 import numpy as np
 
+from pipeline.adjust.prepare import min_points
+from pipeline.adjust.problem import subset_layout
+from pipeline.adjust.statistics import normalised_residuals
+
 
 def select(layout, w, critical, fraction=0.5):
     """Mask (N,) of the observations to remove this round; w is (N,) the max over u, v."""
@@ -40,3 +44,30 @@ def removable(layout, chosen, min_points, single_ray_ok):
     bad = (per_image[layout.obs_image] < min_points) | (
         (rays[layout.obs_point] < 2) & ~single_ray_ok[layout.obs_point])
     return chosen & ~bad
+
+
+def rounds(layout, solved, settings, solve, outliers, warnings):
+    """The rounds on a solution (state, lin, cov, iterations, damping): remove the suspects
+    (select, removable), solve(layout, state, damping) again from the last state with the
+    last damping (removing a few observations moves the solution little: one Gauss-Newton
+    step, where a cold start crawled down from its damping again). Returns the layout and
+    solution at the end; appends to outliers and warnings."""
+    single_ray_ok = ~layout.point_free | layout.weighted
+    state, lin, cov, iterations, damping = solved
+    for _ in range(settings.snooping_rounds):
+        w = normalised_residuals(lin, cov).max(1)
+        chosen = removable(layout, select(layout, w, settings.critical_value),
+                           min_points(settings), single_ray_ok)
+        if not chosen.any():
+            break
+        outliers += [{"image": layout.images[layout.obs_image[i]],
+                      "id": layout.point_ids[layout.obs_point[i]],
+                      "normalized_residual": float(w[i])} for i in np.flatnonzero(chosen)]
+        layout = subset_layout(layout, ~chosen)
+        state, lin, cov, more, damping = solve(layout, state, damping)
+        iterations += more
+    else:
+        if (normalised_residuals(lin, cov).max(1) > settings.critical_value).any():
+            warnings.add(f"data snooping stopped after {settings.snooping_rounds} rounds "
+                         "with suspect observations left; raise adjustment.snooping_rounds")
+    return layout, (state, lin, cov, iterations, damping)

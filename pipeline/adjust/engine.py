@@ -63,6 +63,13 @@ def _stage_one_points(layout, rng):
     return np.flatnonzero(pick)
 
 
+def _start_stage(settings, damping=START_DAMPING):
+    """levenberg_marquardt's max_iterations, tolerance, damping, gauss_newton for a stage
+    that only gives start values: 1 % of the precision, and a predicted decrease below that
+    ends it at any damping up to the flat test's 1 (no Gauss-Newton precision needed)."""
+    return settings.max_iterations, max(settings.tolerance, 1e-2), damping, 1.0
+
+
 def _first_stage(layout, state, settings):
     """(state, iterations, damping) to start the main solve from: from the nominal camera,
     first estimate only c, x0, y0 (one common set), then everything. Distortion and
@@ -82,8 +89,7 @@ def _first_stage(layout, state, settings):
         start = replace(state, points=state.points[sample])
     try:
         solved, _, _, info = levenberg_marquardt(with_parameters(stage, first), start,
-                                                 settings.max_iterations,
-                                                 max(settings.tolerance, 1e-2))
+                                                 *_start_stage(settings))
     except ConvergenceError:
         return state, 0, START_DAMPING
     iterations, damping = info.iterations, START_DAMPING
@@ -96,7 +102,7 @@ def _first_stage(layout, state, settings):
     try:
         more, _, _, info = levenberg_marquardt(
             with_parameters(stage, layout.estimated, layout.interior), solved,
-            settings.max_iterations, max(settings.tolerance, 1e-2), info.damping)
+            *_start_stage(settings, info.damping))
         solved, iterations, damping = more, iterations + info.iterations, info.damping
     except ConvergenceError:
         pass
@@ -120,7 +126,7 @@ def _flat_stage(layout, state, settings, iterations):
     try:
         solved, _, _, info = levenberg_marquardt(
             with_parameters(layout, layout.estimated, layout.interior), state,
-            settings.max_iterations, max(settings.tolerance, 1e-2))
+            *_start_stage(settings))
     except ConvergenceError:
         return state, iterations
     return solved, iterations + info.iterations

@@ -95,7 +95,7 @@ def _negligible(cost, layout, tolerance):
 
 
 def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4,
-                        damping=START_DAMPING):
+                        damping=START_DAMPING, gauss_newton=GAUSS_NEWTON):
     """Iterate to convergence; returns (state, linearisation, normals, SolveInfo).
 
     The damping follows Nielsen (1999): after a step with gain ratio rho (actual over
@@ -103,8 +103,9 @@ def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4,
     reaches Gauss-Newton sooner on well-posed blocks), after a failure raised by a factor
     that doubles each time. `damping` is the start (SolveInfo.damping of a solve this one
     continues). A step that the linear model predicts to change the fit negligibly while the
-    damping is at most GAUSS_NEWTON is not taken: the state is converged as it is, without
-    an iteration that only confirms it. Raises ConvergenceError with its reason when the
+    damping is at most `gauss_newton` is not taken: the state is converged as it is, without
+    an iteration that only confirms it (a stage that only gives start values can take the
+    flat test's bound, 1, instead of GAUSS_NEWTON). Raises ConvergenceError with its reason when the
     iteration limit is reached or no damping makes the cost decrease.
     """
     free = layout.datum_defect > 0
@@ -128,7 +129,7 @@ def levenberg_marquardt(layout, state, max_iterations=50, tolerance=1e-4,
                 x_r, x_p = step
                 size = _step_size(normals, layout, x_r, x_p, cost)
                 predicted = _predicted_decrease(normals, damping, x_r, x_p)
-                if damping <= GAUSS_NEWTON and abs(predicted) <= negligible:  # converged
+                if damping <= gauss_newton and abs(predicted) <= negligible:  # converged
                     return state, lin, normals, SolveInfo(iteration - 1, True, "cost", cost,
                                                           damping)
                 trial, trial_lin = _trial(layout, state, x_r, x_p, free)

@@ -52,8 +52,9 @@ def _stage_one_points(layout, rng):
     """Point indices for the first stage: all of a small block; of a large one every fixed or
     weighted point and a random sample of the free ones, about max(STAGE_ONE_OBSERVATIONS,
     STAGE_ONE_PER_IMAGE x images) observations (each image keeps ~N/n_images x the
-    fraction: plenty for c, x0, y0 and the exteriors, which is all this stage gives the next;
-    on the 60-image block 5,000 observations gave the same main iterations as 20,000)."""
+    fraction: plenty for the camera and the exteriors, which is all this stage gives the
+    next; on the 60-image block samples of 2,500 to 20,000 observations all left 2 iterations
+    of the whole block)."""
     n_obs = len(layout.obs_image)
     target = max(STAGE_ONE_OBSERVATIONS, STAGE_ONE_PER_IMAGE * layout.n_images)
     if n_obs <= 2 * target:

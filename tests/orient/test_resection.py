@@ -28,6 +28,19 @@ def image_data(block, j):
     return block.observations.uv_px[pick], block.reference.xyz_m[[index[i] for i in ids]]
 
 
+def images_with_gross_errors(block, rng, count, low_px):
+    """Per image (uv, points) with count(image index, points) of its uv moved by low_px to
+    300 px in u and v, and the moved rows."""
+    uvs, pts, bad = [], [], []
+    for j in range(len(block.image_names)):
+        uv, points = image_data(block, j)
+        uv = uv.copy()
+        out = rng.choice(len(uv), count(j, len(uv)), replace=False)
+        uv[out] += rng.uniform(low_px, 300, (len(out), 2)) * rng.choice([-1, 1], (len(out), 2))
+        uvs.append(uv), pts.append(points), bad.append(out)
+    return uvs, pts, bad
+
+
 def test_p3p_recovers_random_poses():
     rng = np.random.default_rng(1)
     rot = rotation_matrix(rng.uniform(-3, 3, (200, 3)))
@@ -93,13 +106,7 @@ def test_resect_many_is_robust_resection_for_every_image():
     precision of its stopping rule), the failure with its reason."""
     rng = np.random.default_rng(11)
     block = room_block(rng, noise_px=0.2)
-    uvs, pts, bad = [], [], []
-    for j in range(len(block.image_names)):
-        uv, points = image_data(block, j)
-        uv = uv.copy()
-        out = rng.choice(len(uv), 8, replace=False)
-        uv[out] += rng.uniform(50, 300, (8, 2)) * rng.choice([-1, 1], (8, 2))
-        uvs.append(uv), pts.append(points), bad.append(out)
+    uvs, pts, bad = images_with_gross_errors(block, rng, lambda j, n: 8, 50)
     collinear = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0], [4, 0, 0.0]])
     uvs.insert(3, np.array([[2000, 1500], [2100, 1500], [2200, 1500], [2300, 1500.0],
                             [2400, 1500]]))
@@ -150,13 +157,8 @@ def test_ransac_many_settles_clean_images_at_once_and_hands_the_rest_to_ransac()
     of the truth, no gross error among the inliers."""
     rng = np.random.default_rng(12)
     block = room_block(rng, noise_px=0.2)
-    uvs, pts, bad = [], [], []
-    for j in range(len(block.image_names)):
-        uv, points = image_data(block, j)
-        uv = uv.copy()
-        out = rng.choice(len(uv), int(0.45 * len(uv)) if j == 4 else 0, replace=False)
-        uv[out] += rng.uniform(100, 300, (len(out), 2)) * rng.choice([-1, 1], (len(out), 2))
-        uvs.append(uv), pts.append(points), bad.append(out)
+    uvs, pts, bad = images_with_gross_errors(block, rng,
+                                             lambda j, n: int(0.45 * n) if j == 4 else 0, 100)
     uvs[7], pts[7] = uvs[7][:3], pts[7][:3]
     uv, points = np.concatenate(uvs), np.concatenate(pts)
     bounds = np.concatenate([[0], np.cumsum([len(u) for u in uvs])])

@@ -127,18 +127,20 @@ def corrected_observations(observations, offsets_px):
                            observations.extra)
 
 
-def _readjust(observations, reference, camera, settings, previous):
+def _readjust(observations, reference, camera, settings, previous, boards=None, flex=None):
     """The adjustment of corrected `observations`, started from the `previous` solution and
     keeping its outlier decisions: the observations data snooping removed there stay out
     (a correction of hundredths of a pixel does not make a gross error good), and snooping
     runs on only to test the corrected residuals of the rest, which it usually passes at
-    the first look. The result is in terms of all of `observations` (n_input, used rows,
-    outliers: the earlier ones first)."""
+    the first look. `boards`, `flex` go to adjust() (rigid boards, board flex). The result
+    is in terms of all of `observations` (n_input, used rows, outliers: the earlier ones
+    first)."""
     out = set(previous.removed)
     keep = np.array([key not in out for key in zip(observations.images, observations.ids)],
                     bool)
     rows = np.flatnonzero(keep)
-    result = adjust(observations.subset(keep), reference, camera, settings, initial=previous)
+    result = adjust(observations.subset(keep), reference, camera, settings, initial=previous,
+                    boards=boards, flex=flex)
     layout = dataclasses.replace(result.layout, obs_source=rows[result.layout.obs_source])
     warnings = list(dict.fromkeys(previous.warnings + result.warnings))
     return dataclasses.replace(result, layout=layout, n_input=len(observations),
@@ -147,10 +149,13 @@ def _readjust(observations, reference, camera, settings, previous):
 
 
 def adjust_with_eccentricity(observations, reference, camera, settings, diameter_m,
-                             first=None):
+                             first=None, boards=None, flex=None):
     """(AdjustmentResult of the corrected observations, EccentricityCorrection); `first` is
-    the converged adjustment of the measured ones (computed if not given)."""
-    result = adjust(observations, reference, camera, settings) if first is None else first
+    the converged adjustment of the measured ones (computed if not given). With rigid
+    `boards` and board `flex` (as adjust() takes them: pipeline.boards.block) every
+    adjustment has them, and `reference` places the boards' targets by their poses."""
+    result = adjust(observations, reference, camera, settings, boards=boards, flex=flex) \
+        if first is None else first
     applied = np.zeros((len(observations), 2))
     now = eccentricity_offsets(result, observations, diameter_m)
     rounds, check = 0, None
@@ -163,7 +168,7 @@ def adjust_with_eccentricity(observations, reference, camera, settings, diameter
             now = eccentricity_offsets(result, observations, diameter_m)
         applied, used = now.offsets_px, now
         result = _readjust(corrected_observations(observations, applied), reference, camera,
-                           settings, result)
+                           settings, result, boards, flex)
         rounds += 1
         check = _check_rows(applied)
         now = eccentricity_offsets(result, observations, diameter_m, rows=check)

@@ -98,27 +98,6 @@ def rigid_of(layout, poses, datum):
     return {p: b for p, b in zip(layout.ids, layout.board) if b in poses and b != datum}
 
 
-def _with_eccentricity(observations, reference, camera_cfg, settings, diameter_m, result,
-                       rigid, bend=None):
-    """pipeline.adjust.eccentricity.adjust_with_eccentricity with rigid boards: the measured
-    centres corrected from the converged geometry and the block adjusted again, until no
-    correction changes by more than its TOL_PX (at most MAX_ROUNDS more adjustments)."""
-    applied = np.zeros((len(observations), 2))
-    rounds = 0
-    while True:
-        now = eccentricity.eccentricity_offsets(result, observations, diameter_m)
-        change = float(np.abs(now.offsets_px - applied).max()) if len(observations) else 0.0
-        if (rounds and change < eccentricity.TOL_PX) or rounds == eccentricity.MAX_ROUNDS:
-            break
-        applied, corrected = now.offsets_px, now.valid
-        result = adjust(eccentricity.corrected_observations(observations, applied), reference,
-                        camera_cfg, settings, initial=result, boards=rigid, flex=bend)
-        rounds += 1
-    return result, eccentricity.EccentricityCorrection(
-        applied, corrected, now.normals.counts(), rounds, change, float(diameter_m),
-        eccentricity.measured_diameter_m(observations, now, diameter_m))
-
-
 def adjust_on_boards(observations, layout, camera_cfg, settings, unidentified=None,
                      match_gate=4.0, rng=None, targets=None):
     """OnBoards of io.Observations on a boards.table.BoardLayout with the nominal
@@ -159,9 +138,9 @@ def adjust_on_boards(observations, layout, camera_cfg, settings, unidentified=No
     correction, adjusted = None, observations
     if targets is not None and eccentricity.enabled(targets, settings):
         reference = start_values(result, layout, poses, start.datum)
-        result, correction = _with_eccentricity(observations, reference, camera_cfg, settings,
-                                                targets.dot_diameter_m, result,
-                                                rigid_of(layout, poses, start.datum), bend)
+        result, correction = eccentricity.adjust_with_eccentricity(
+            observations, reference, camera_cfg, settings, targets.dot_diameter_m, first=result,
+            boards=rigid_of(layout, poses, start.datum), flex=bend)
         adjusted = eccentricity.corrected_observations(observations, correction.offsets_px)
     typed = eccentricity.with_eccentricity(result, correction)
     data = typed.to_json()

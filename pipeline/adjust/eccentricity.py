@@ -7,10 +7,12 @@ normal from the local plane of the adjusted points, the configured diameter) thr
 model (pipeline.camera.eccentricity), subtracted from the measured centres, and the block is
 adjusted again from the converged solution, keeping its outlier decisions, until no
 correction changes by more than TOL_PX (at most MAX_ROUNDS adjustments more; a large block
-tests the CHECK_ROWS largest corrections). Targets without a local plane (see
-target_planes) are left as measured: no normal, no correction. The corrections scale with
-the square of the diameter, so the detector's disc sizes (`diameter_px`) are compared with
-the images of discs of the configured one, and a mismatch is a warning.
+tests the CHECK_ROWS largest corrections; the target planes stay the first adjustment's).
+Targets without a local plane (see target_planes) are left as measured: no normal, no
+correction. Each rim is sampled as finely as its image's size needs (rim_samples). The
+corrections scale with the square of the diameter, so the detector's disc sizes
+(`diameter_px`) are compared with the images of discs of the configured one, and a mismatch
+is a warning.
 """
 
 import dataclasses
@@ -21,8 +23,9 @@ import numpy as np
 
 from pipeline import io
 from pipeline.adjust.engine import adjust
-from pipeline.adjust.target_planes import target_normals
+from pipeline.adjust.target_planes import TargetNormals, target_normals
 from pipeline.camera.eccentricity import disc_image_object_mm, mm_to_px_offset
+from pipeline.camera.frames import rotation_matrix
 
 TOL_PX = 1e-3
 MAX_ROUNDS = 4
@@ -30,6 +33,13 @@ PLANE_TOL = 0.25  # planarity tolerance of the local target plane, in units of d
 CHUNK = 8192      # observations per vectorised call
 CHECK_ROWS = 4096  # corrections recomputed to test convergence in a large block
 DIAMETER_TOLERANCE = 0.1  # warn when the disc images say a diameter this much off the config
+# Rim samples per disc image (pipeline.camera.eccentricity): its centroid's error is about
+# K D^2 / N^4 px for a disc image of D px (K <= 0.16 over the five models, incidences to
+# their limits and tilts to 80 degrees; tests/camera/test_eccentricity.py), so a small disc
+# image needs far fewer than a large one: each gets the fewest that keep it under RIM_TOL_PX.
+RIM_SAMPLES = (16, 24, 32, 48, 64)
+RIM_ERROR_K = 0.2  # K with a margin
+RIM_TOL_PX = 2e-5  # a fiftieth of TOL_PX
 
 
 @dataclass(frozen=True)
@@ -94,17 +104,37 @@ def eccentricity_offsets(result, observations, diameter_m, normals=None, rows=No
                                  state.centre[layout.obs_image], PLANE_TOL * diameter_m,
                                  only=None if rows is None else p[known])
     exteriors = np.array([result.exterior(name) for name in layout.images]).reshape(-1, 6)
+    rotations = rotation_matrix(exteriors[:, 3:])  # once an image, not once an observation
     offset_mm, area_mm2 = np.zeros((len(observations), 2)), np.zeros(len(observations))
     valid = np.zeros(len(observations), bool)
-    for s in range(0, len(known), CHUNK):  # bounded memory: CHUNK x 64 rim points at a time
-        k = known[s:s + CHUNK]
-        offset_mm[k], area_mm2[k], valid[k] = disc_image_object_mm(
-            result.camera_cfg.model, state.points[p[k]], normals.normal[p[k]], diameter_m / 2,
-            exteriors[a[k]], state.params[a[k]])
-    valid[known] &= normals.from_plane[p[known]]
     pixel = result.camera_cfg.pixel_size_mm
+
+    def discs(rows, samples):  # bounded memory: CHUNK x 64 rim points at a time
+        step = CHUNK * RIM_SAMPLES[-1] // samples
+        for s in range(0, len(rows), step):
+            k = rows[s:s + step]
+            offset_mm[k], area_mm2[k], valid[k] = disc_image_object_mm(
+                result.camera_cfg.model, state.points[p[k]], normals.normal[p[k]],
+                diameter_m / 2, exteriors[a[k]], state.params[a[k]], samples, rotations[a[k]])
+
+    discs(known, RIM_SAMPLES[0])  # every disc image's size, then the larger ones again
+    need = rim_samples(np.sqrt(4.0 * area_mm2[known] / np.pi) / pixel)
+    for samples in RIM_SAMPLES[1:]:
+        discs(known[need == samples], samples)
+    valid[known] &= normals.from_plane[p[known]]
     offsets = np.where(valid[:, None], mm_to_px_offset(offset_mm, pixel), 0.0)
     return Offsets(offsets, valid, np.sqrt(4.0 * area_mm2 / np.pi) / pixel, normals)
+
+
+def rim_samples(diameter_px):
+    """(n,) rim samples for disc images of these area-equivalent diameters: the fewest of
+    RIM_SAMPLES whose error RIM_ERROR_K D^2 / N^4 px stays under RIM_TOL_PX, at most the
+    last (64: 1.6e-4 px at D = 250 px)."""
+    error = RIM_ERROR_K * np.asarray(diameter_px, float)[:, None] ** 2 \
+        / np.asarray(RIM_SAMPLES, float) ** 4
+    fine = error <= RIM_TOL_PX
+    fine[:, -1] = True
+    return np.asarray(RIM_SAMPLES)[np.argmax(fine, axis=1)]
 
 
 def measured_diameter_m(observations, offsets, diameter_m):
@@ -158,6 +188,9 @@ def adjust_with_eccentricity(observations, reference, camera, settings, diameter
         if first is None else first
     applied = np.zeros((len(observations), 2))
     now = eccentricity_offsets(result, observations, diameter_m)
+    # The target planes once, from the first adjustment: a round moves the points by far
+    # less than the plane tolerance, and fitting the planes costs as much as the offsets.
+    planes = dict(zip(result.point_ids, zip(now.normals.normal, now.normals.from_plane)))
     rounds, check = 0, None
     while True:
         rows = slice(None) if check is None else check
@@ -165,16 +198,28 @@ def adjust_with_eccentricity(observations, reference, camera, settings, diameter
         if (rounds and change < TOL_PX) or rounds == MAX_ROUNDS:
             break
         if check is not None:
-            now = eccentricity_offsets(result, observations, diameter_m)
+            now = eccentricity_offsets(result, observations, diameter_m,
+                                       _planes_of(result, planes))
         applied, used = now.offsets_px, now
         result = _readjust(corrected_observations(observations, applied), reference, camera,
                            settings, result, boards, flex)
         rounds += 1
         check = _check_rows(applied)
-        now = eccentricity_offsets(result, observations, diameter_m, rows=check)
+        now = eccentricity_offsets(result, observations, diameter_m,
+                                   _planes_of(result, planes), rows=check)
     return result, EccentricityCorrection(
         applied, used.valid, used.normals.counts(), rounds, change, float(diameter_m),
         measured_diameter_m(observations, used, diameter_m))
+
+
+def _planes_of(result, planes):
+    """TargetNormals of the result's points from `planes` ({id: (normal, from_plane)}), or
+    None (fit them again) where a point has none."""
+    if not all(pid in planes for pid in result.point_ids):
+        return None
+    entries = [planes[pid] for pid in result.point_ids]
+    return TargetNormals(np.array([n for n, _ in entries], float).reshape(-1, 3),
+                         np.array([good for _, good in entries], bool))
 
 
 def _check_rows(offsets_px):

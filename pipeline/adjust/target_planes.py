@@ -82,20 +82,24 @@ def _local_planes(rel, towards, pairs, obs_point, camera_rel, tol_m):
     """(normals (p, 3), accepted (p,)) of p targets from their neighbours' offsets rel
     (p, k, 3), the pairs (M, 2) of neighbours that span candidate planes, and the cameras
     observing them (obs_point into the p targets, camera_rel = centre - target)."""
-    n = len(rel)
-    cross = np.cross(rel[:, pairs[:, 0]], rel[:, pairs[:, 1]])   # (p, M, 3)
-    size = np.linalg.norm(cross, axis=-1)
-    spans = np.linalg.norm(rel[:, pairs[:, 0]], axis=-1) * np.linalg.norm(rel[:, pairs[:, 1]],
-                                                                         axis=-1)
-    proper = size > 0.2 * spans  # the two neighbours are not in line with the target
-    normals = cross / np.maximum(size, 1e-300)[..., None]
-    normals *= np.where(np.einsum("pmk,pk->pm", normals, towards) < 0, -1.0, 1.0)[..., None]
-    inlier = np.abs(np.einsum("pmk,pjk->pmj", normals, rel)) < tol_m        # (p, M, k)
+    n, m = len(rel), len(pairs)
+    x, y, z = rel[..., 0], rel[..., 1], rel[..., 2]
+    i, j = pairs[:, 0], pairs[:, 1]
+    # Products as batched matmuls and components, not einsum over a trailing 3 (3x faster).
+    cross = np.stack([y[:, i] * z[:, j] - z[:, i] * y[:, j],
+                      z[:, i] * x[:, j] - x[:, i] * z[:, j],
+                      x[:, i] * y[:, j] - y[:, i] * x[:, j]], axis=-1)   # (p, M, 3)
+    size = np.sqrt(np.einsum("pmk,pmk->pm", cross, cross))
+    length = np.sqrt(x * x + y * y + z * z)
+    proper = size > 0.2 * length[:, i] * length[:, j]  # the two not in line with the target
+    sign = np.where((cross @ towards[:, :, None])[..., 0] < 0, -1.0, 1.0)
+    normals = cross * (sign / np.maximum(size, 1e-300))[..., None]
+    inlier = np.abs(normals @ rel.transpose(0, 2, 1)) < tol_m                # (p, M, k)
     # A flat target is seen from its front only: every observing camera in front of the plane.
-    in_front = np.ones(proper.shape, bool)
-    np.logical_and.at(in_front, obs_point,
-                      np.einsum("omk,ok->om", normals[obs_point], camera_rel) > 0)
-    score = np.where(proper & in_front, inlier.sum(-1), -1)
+    front = (normals[obs_point] @ camera_rel[:, :, None])[..., 0] > 0        # (n_obs, M)
+    behind = np.bincount((obs_point[:, None] * m + np.arange(m))[~front], minlength=n * m)
+    in_front = behind.reshape(n, m) == 0
+    score = np.where(proper & in_front, np.count_nonzero(inlier, axis=-1), -1)
     best = np.argmax(score, axis=1)
     chosen = inlier[np.arange(n), best]                          # (p, k)
 

@@ -18,7 +18,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from pipeline.camera.collinearity import object_to_camera
 from pipeline.camera.frames import rotation_matrix
 from pipeline.camera.model import project
 
@@ -43,9 +42,11 @@ def rim_points(centre, normal, radius, samples=RIM_SAMPLES):
     """(..., samples, 3) points of the circle of `radius` about `centre` normal to `normal`."""
     a, b = plane_axes(normal)
     t = np.linspace(0.0, 2.0 * np.pi, samples, endpoint=False)
-    r = np.asarray(radius, dtype=float)[..., None, None]
-    ring = np.cos(t)[:, None] * a[..., None, :] + np.sin(t)[:, None] * b[..., None, :]
-    return np.asarray(centre, dtype=float)[..., None, :] + r * ring
+    r = np.asarray(radius, dtype=float)[..., None]
+    rim = np.cos(t)[:, None] * (r * a)[..., None, :]
+    rim += np.sin(t)[:, None] * (r * b)[..., None, :]
+    rim += np.asarray(centre, dtype=float)[..., None, :]
+    return rim
 
 
 def polygon_centroid(xy):
@@ -75,23 +76,27 @@ def disc_image_mm(model, centre_cam, normal_cam, radius, params, samples=RIM_SAM
     rim = rim_points(centre, normal_cam, radius, samples)
     xy_rim, ok_rim = project(model, rim, params[..., None, :])
     xy_centre, ok_centre = project(model, centre, params)
+    # About the projected centre: the shoelace sums of a disc image of a few px at 10 mm
+    # from the image centre would otherwise lose 1e-5 px to cancellation.
+    xy_rim -= xy_centre[..., None, :]
     centroid, area = polygon_centroid(xy_rim)
     coarse, coarse_area = polygon_centroid(xy_rim[..., ::2, :])
     centroid = (4.0 * centroid - coarse) / 3.0
     area = np.abs(4.0 * area - coarse_area) / 3.0
     valid = ok_centre & ok_rim.all(-1) & (area != 0)
-    return DiscImage(np.where(valid[..., None], centroid - xy_centre, 0.0),
+    return DiscImage(np.where(valid[..., None], centroid, 0.0),
                      np.where(valid, area, 0.0), valid)
 
 
 def disc_image_object_mm(model, centre_obj, normal_obj, radius, exterior, params,
-                         samples=RIM_SAMPLES):
+                         samples=RIM_SAMPLES, rotation=None):
     """:func:`disc_image_mm` for object-space centres and normals (..., 3) seen from
-    exterior orientations (..., 6) (X0, Y0, Z0 in m, omega, phi, kappa in radians)."""
+    exterior orientations (..., 6) (X0, Y0, Z0 in m, omega, phi, kappa in radians);
+    `rotation` (..., 3, 3), their rotation matrices if the caller has them."""
     e = np.asarray(exterior, dtype=float)
-    centre_cam = object_to_camera(centre_obj, e)
-    normal_cam = np.einsum("...ji,...j->...i", rotation_matrix(e[..., 3:6]),
-                           np.asarray(normal_obj, dtype=float))
+    r = rotation_matrix(e[..., 3:6]) if rotation is None else rotation
+    centre_cam = np.einsum("...ji,...j->...i", r, np.asarray(centre_obj, dtype=float) - e[..., :3])
+    normal_cam = np.einsum("...ji,...j->...i", r, np.asarray(normal_obj, dtype=float))
     return disc_image_mm(model, centre_cam, normal_cam, radius, params, samples)
 
 

@@ -141,3 +141,27 @@ def test_invalid_where_the_rim_leaves_the_model():
 
 def test_pixel_offsets_flip_y():
     np.testing.assert_allclose(mm_to_px_offset([0.008, 0.016], 0.008), [1.0, -2.0])
+
+
+@pytest.mark.parametrize("model", MODEL_NAMES)
+def test_rim_samples_keep_the_centroid_within_their_tolerance(model):
+    """The corrections of a block sample each rim as finely as its image's size needs
+    (pipeline.adjust.eccentricity.rim_samples): against a 1024-point rim, from 1 px to
+    about 100 px, head-on to 80 degrees of tilt, out to the model's incidence limit."""
+    from pipeline.adjust.eccentricity import RIM_SAMPLES, RIM_TOL_PX, rim_samples
+
+    cam = camera(model)
+    used = set()
+    for alpha in np.linspace(0.0, INCIDENCES_DEG[model][-1], 5):
+        for azimuth, tilt in ((30.0, 0.0), (200.0, 50.0), (110.0, 80.0)):
+            centre, normal = disc(alpha, azimuth, 1.0, tilt)
+            for radius in (0.002, 0.008, 0.03, 0.08):
+                fine = disc_image_mm(model, centre, normal, radius, cam.params, samples=1024)
+                diameter_px = np.sqrt(4 * fine.area_mm2 / np.pi) / PIXEL_MM
+                n = int(rim_samples(np.array([diameter_px]))[0])
+                image = disc_image_mm(model, centre, normal, radius, cam.params, samples=n)
+                error_px = np.hypot(*(image.offset_mm - fine.offset_mm)) / PIXEL_MM
+                if n < RIM_SAMPLES[-1]:  # the finest is what it always was (1e-4 px at 250)
+                    assert error_px < RIM_TOL_PX, (alpha, tilt, radius, diameter_px, n)
+                used.add(n)
+    assert len(used) >= 3  # the sizes span several sample counts

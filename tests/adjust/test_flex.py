@@ -146,3 +146,31 @@ def test_sheets_with_uncoded_dots_bend_after_the_dots_are_named():
         bend = data["boards"]["boards"][name]["flex_m"]
         for i, term in enumerate(flex.TERMS):
             assert abs(bend[term]["value"] - FLEX_M[k, i]) < 3 * bend[term]["std"], (name, term)
+
+
+def test_eccentricity_on_bent_boards_keeps_the_flex_and_the_outlier_decisions():
+    """targets.eccentricity auto on boards: the corrected adjustment
+    (eccentricity.adjust_with_eccentricity with boards= and flex=) still has every board as a
+    rigid body with its flex, starts from the converged bundle and keeps its outliers."""
+    from pipeline.config import TargetsConfig
+
+    bb = board_block(np.random.default_rng(5), noise_px=0.1, flex_m=FLEX_M[:5], n_boards=5)
+    camera = dataclasses.replace(bb.block.camera, c_mm=bb.block.camera.c_mm * 1.2)
+    settings = AdjustmentConfig(board_flex="paraboloid")
+    plain = adjust_on_boards(bb.block.observations, bb.layout, camera, settings)
+    out = adjust_on_boards(bb.block.observations, bb.layout, camera, settings,
+                           targets=TargetsConfig())
+    data = out.results.to_json()
+    assert data["eccentricity"]["rounds"] >= 1
+    assert data["eccentricity"]["n"] > 0.9 * data["n_image_points"]
+    assert out.result.layout.board_names == plain.result.layout.board_names
+    assert out.result.layout.flex is not None
+    boards = data["boards"]["boards"]
+    for k, name in enumerate(bb.layout.names):
+        for i, term in enumerate(flex.TERMS):
+            bend = boards[name]["flex_m"][term]
+            assert abs(bend["value"] - FLEX_M[k, i]) < 3 * bend["std"], (name, term)
+    removed = {(o["image"], o["id"]) for o in plain.results.to_json()["outliers"]}
+    assert removed <= {(o["image"], o["id"]) for o in data["outliers"]}
+    # warm: a few iterations from the converged bundle (a cold start takes several times more)
+    assert out.result.iterations < plain.result.iterations

@@ -35,7 +35,17 @@ def _command(name):
     return importlib.import_module(f"pipeline.commands.{name}")
 
 
-def build_parser():
+def chosen_command(argv):
+    """The subcommand that argv names (its first word that is not an option: the top-level
+    options take no value), or None."""
+    word = next((a for a in argv if not a.startswith("-")), None)
+    return word if word in COMMANDS else None
+
+
+def build_parser(commands=None):
+    """The parser with the arguments of every subcommand, or of those named in `commands`
+    only (the others are listed with their help): a run imports one command module, not all
+    ten (~0.2 s of imports)."""
     parser = argparse.ArgumentParser(
         prog="fisheye",
         description="Self-calibrating fisheye camera calibration (Schneider et al. 2009).")
@@ -46,7 +56,8 @@ def build_parser():
         command = sub.add_parser(name, help=help_text, description=help_text)
         command.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                              help="show tracebacks on errors")
-        _command(name).add_arguments(command)
+        if commands is None or name in commands:
+            _command(name).add_arguments(command)
     return parser
 
 
@@ -68,8 +79,11 @@ def _raise_terminated(signum, frame):
 
 
 def main(argv=None):
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # Only the named command's arguments: `fisheye --help` lists the commands from COMMANDS,
+    # `fisheye adjust ...` imports pipeline.commands.adjust alone.
+    name = chosen_command(argv)
+    args = build_parser([name] if name else []).parse_args(argv)
     previous = None
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _raise_terminated)

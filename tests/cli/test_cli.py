@@ -1,6 +1,9 @@
 """The command line: help, registered subcommands, exit codes."""
 
-from pipeline.cli import COMMANDS, build_parser
+import subprocess
+import sys
+
+from pipeline.cli import COMMANDS, build_parser, chosen_command
 from tests.cli.runner import fisheye as run
 
 
@@ -35,3 +38,32 @@ def test_output_path_that_is_a_file_is_one_line_exit_2(tmp_path):
     proc = run("targets", str(config), "--out", str(blocker / "sheets"))
     assert proc.returncode == 2, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+
+
+def _full_parser_help(args, capsys):
+    try:
+        build_parser().parse_args(args)
+    except SystemExit:
+        pass
+    return capsys.readouterr().out
+
+
+def test_each_command_help_is_the_full_parsers(capsys):
+    # main() builds the arguments of the named command only; what a user sees is the same.
+    for args in [["--help"]] + [[name, "--help"] for name in COMMANDS]:
+        proc = run(*args)
+        assert proc.returncode == 0, proc.stderr
+        assert proc.stdout == _full_parser_help(args, capsys), args
+
+
+def test_a_command_imports_its_own_module_only():
+    code = ("import sys; from pipeline.cli import main; main(['--debug', 'adjust', 'none.yaml']);"
+            "print(sorted(m for m in sys.modules if m.startswith('pipeline.commands.')))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.stdout.strip() == "['pipeline.commands.adjust']", proc.stderr
+
+
+def test_chosen_command_skips_the_top_level_options():
+    assert chosen_command(["--debug", "adjust", "c.yaml"]) == "adjust"
+    assert chosen_command(["--help"]) is None
+    assert chosen_command(["calibrate", "c.yaml"]) is None

@@ -107,3 +107,57 @@ def test_atomic_write_removes_temp_files_of_dead_writers_only(tmp_path):
     write_json(target, {"a": 1})
     assert not stale.exists() and live.exists() and other.exists()
     assert json.loads(target.read_text(encoding="utf-8")) == {"a": 1}
+
+
+@pytest.mark.parametrize("text", [
+    "image,id,u,v\na,1,10.5,20\n",
+    "image,id,u,v\r\na,1,10.5,20\r\n\r\nb, 2 , 1e3 ,-4\r\n",
+    "\n\nimage,id,u,v,note\n\na,1,1,2,x\n\n\nb,2,3,4,\n",
+    "image,id,u,v",
+    "image , id,u,v\n  ,1,2,3\n",
+])
+def test_plain_split_is_the_csv_modules(text):
+    # The split without the csv module is a shortcut for the files it accepts: same table.
+    plain = io._split_plain(text)
+    assert plain is not None and plain == io._split_csv("f.csv", text)
+
+
+@pytest.mark.parametrize("text", [
+    'image,id,u,v\na,"1,2",10.5,20\n',        # a quoted field with a comma
+    "image,id,u,v\ra,1,10.5,20\r",              # old Mac line ends
+    "image,id,u,v\na,1,10.5\nb,2,1,2,3\n",      # short and long rows
+])
+def test_files_the_plain_split_refuses_go_through_the_csv_module(text):
+    assert io._split_plain(text) is None
+    header, columns = io._split_csv("f.csv", text)
+    assert header == ["image", "id", "u", "v"] and all(len(c) == len(columns[0]) for c in columns)
+
+
+def test_quoted_names_with_commas_are_not_taken_for_duplicates(tmp_path):
+    # joined "a,b" + "c" and "a" + "b,c" are both "a,b,c": the tuples decide
+    path = tmp_path / "obs.csv"
+    path.write_text('image,id,u,v\n"a,b",c,1,2\na,"b,c",3,4\nb,"x,y",5,6\n', encoding="utf-8")
+    obs = io.read_observations(path)
+    assert obs.images == ("a,b", "a", "b") and obs.ids == ("c", "b,c", "x,y")
+    assert obs.uv_px.tolist() == [[1, 2], [3, 4], [5, 6]]
+    path.write_text('image,id,u,v\n"a,b",c,1,2\n"a,b",c,3,4\n', encoding="utf-8")
+    with pytest.raises(InputError, match="obs.csv:3: duplicate observation of 'c' in 'a,b'"):
+        io.read_observations(path)
+
+
+def test_windows_line_ends_read_like_unix_ones(tmp_path):
+    path = tmp_path / "ref.csv"
+    path.write_bytes(b"id,X,Y,Z,sX,sY,sZ,role\r\nA,1,2,3,,,,tie\r\nB,4,5,6,0.1,0.1,0.1,\r\n")
+    ref = io.read_reference(path)
+    assert ref.ids == ("A", "B") and ref.roles == ("tie", "control")
+    assert ref.xyz_m.tolist() == [[1, 2, 3], [4, 5, 6]] and ref.sigma_m[1].tolist() == [0.1] * 3
+    path.write_bytes(b"id,X,Y,Z\r\nA,1,2,3\r\nB,4,5,\r\n")
+    with pytest.raises(InputError, match="ref.csv:3: column Z is empty"):
+        io.read_reference(path)
+
+
+def test_non_utf8_byte_is_named_by_its_place_in_the_file(tmp_path):
+    path = tmp_path / "ref.csv"
+    path.write_bytes(b"id,X,Y,Z\n" + b"A,1,2,3\n" * 2000 + b"\xff,1,2,3\n")
+    with pytest.raises(InputError, match=f"ref.csv: not UTF-8 text \\(byte {9 + 8 * 2000}\\)"):
+        io.read_reference(path)

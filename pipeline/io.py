@@ -399,9 +399,9 @@ def atomic_write(path, write_body, newline=None, clean=True):
         raise
 
 
-def json_text(data):
-    """Compact JSON (the C encoder), no NaN."""
-    return json.dumps(data, allow_nan=False, separators=(",", ":"))
+def json_text(data, default=None):
+    """Compact JSON (the C encoder), no NaN; `default` as json.dumps's."""
+    return json.dumps(data, allow_nan=False, separators=(",", ":"), default=default)
 
 
 def write_json(path, data, compact=False):
@@ -414,19 +414,46 @@ def write_json(path, data, compact=False):
 POINT_COLUMNS = ("id", "X", "Y", "Z", "sX", "sY", "sZ", "role")
 
 
-def write_points(path, ids, xyz_m, std_m, roles):
+def float_columns(values):
+    """The columns of a (N, k) array as lists of each float's repr, the text that both the
+    csv module and the JSON encoder write for it: formatting is most of the cost of writing
+    25,000 points, so a caller that writes them twice makes this once."""
+    values = np.asarray(values, float)
+    flat = list(map(repr, values.ravel().tolist()))
+    k = values.shape[1]
+    return [flat[j::k] for j in range(k)]
+
+
+def write_points(path, ids, xyz_m, std_m, roles, columns=None):
     """points.csv in the reference.csv form: coordinates and standard deviations in m, a std
-    of 0 (a fixed point) left empty, so that the file reads back as a reference.csv."""
-    # Columns as lists, rows by zip: the csv module writes a float as its repr and None as
-    # an empty field, with no per-row Python code.
-    xyz = np.asarray(xyz_m, float).T.tolist()
-    std = [[v if v > 0 else None for v in column]
-           for column in np.asarray(std_m, float).reshape(-1, 3).T.tolist()]
+    of 0 (a fixed point) left empty, so that the file reads back as a reference.csv.
+    `columns`: float_columns of hstack(xyz_m, std_m) where the caller has them already."""
+    std = np.asarray(std_m, float).reshape(-1, 3)
+    if columns is None:
+        columns = float_columns(np.hstack([np.asarray(xyz_m, float).reshape(-1, 3), std]))
+    columns = list(columns)
+    for k in range(3):
+        fixed = np.flatnonzero(~(std[:, k] > 0)).tolist()
+        if fixed:
+            columns[3 + k] = column = list(columns[3 + k])  # the caller's lists stay as given
+            for i in fixed:
+                column[i] = ""
+
+    rows = zip(ids, *columns, roles)
 
     def body(handle):
         handle.write(",".join(POINT_COLUMNS) + "\n")
-        csv.writer(handle, lineterminator="\n").writerows(zip(ids, *xyz, *std, roles))
+        if _plain_fields(ids) and _plain_fields(roles):  # 10 x faster than the csv module
+            handle.write("".join(map("%s,%s,%s,%s,%s,%s,%s,%s\n".__mod__, rows)))
+        else:  # an id that needs quotes
+            csv.writer(handle, lineterminator="\n").writerows(rows)
     atomic_write(path, body, newline="")
+
+
+def _plain_fields(texts):
+    """True if no text needs quotes in a csv file (csv.QUOTE_MINIMAL)."""
+    joined = "".join(texts)
+    return not any(c in joined for c in ',"\r\n')
 
 
 def read_json(path):

@@ -13,11 +13,12 @@ import numpy as np
 from pipeline import io
 from pipeline.camera import EXTERIOR_NAMES, PARAM_NAMES, Camera, gon_to_rad, object_to_camera
 from pipeline.errors import InputError
-from pipeline.results_points import XYZ, Estimate, ObjectPoint, PointTable
+from pipeline.results_points import XYZ, Estimate, ObjectPoint, PointOffsets, PointTable
 from pipeline.results_points import need as _need
 from pipeline.results_points import number as _number
 
-__all__ = ["XYZ", "Estimate", "ObjectPoint", "PointTable", "ResidualTable", "Results",
+__all__ = ["XYZ", "Estimate", "ObjectPoint", "PointOffsets", "PointTable", "ResidualTable",
+           "Results",
            "Sensor", "read", "write", "write_points"]
 PARAMETER = "camera parameter"
 
@@ -133,16 +134,16 @@ class Results:
     def __post_init__(self):
         object.__setattr__(self, "points", PointTable.from_points(self.points))
 
-    def to_json(self, points=True):
-        """The results.json object; with points False, "points" holds None (in its place:
-        results.write encodes the points table itself)."""
+    def to_json(self, tables=True):
+        """The results.json object; with tables False, "points" and check_points.points
+        hold their tables (PointTable, PointOffsets), which results.write encodes itself."""
         out = {k: getattr(self, k) for k in SCALARS}
         out.update({
             "interior": {"common": _estimates_json(self.interior_common),
                          "per_image": {image: _estimates_json(e)
                                        for image, e in self.interior_per_image.items()}},
             "images": {image: _estimates_json(e) for image, e in self.images.items()},
-            "points": self.points.to_json() if points else None,
+            "points": self.points.to_json() if tables else self.points,
             "object_precision_rms_mm": dict(self.object_precision_rms_mm),
             "correlations": [dict(c) for c in self.correlations],
             "outliers": [dict(o) for o in self.outliers],
@@ -153,7 +154,8 @@ class Results:
                     if k != "max_incidence_deg" or self.max_incidence_deg is not None})
         out["residuals"], out["warnings"] = dict(self.residuals), list(self.warnings)
         if self.check_points is not None:
-            out["check_points"] = self.check_points
+            out["check_points"] = _check_points_json(self.check_points) if tables \
+                else self.check_points
         if self.eccentricity is not None:
             out["eccentricity"] = self.eccentricity
         if self.covariance is not None:
@@ -242,6 +244,13 @@ class Results:
         return known, p_cam, np.array([params[n] for n in names], float).reshape(-1, 10)
 
 
+def _check_points_json(check):
+    """check_points with a PointOffsets table as the dict of results.json."""
+    if isinstance(check.get("points"), PointOffsets):
+        return {**check, "points": check["points"].to_json()}
+    return check
+
+
 def read(path):
     """The Results of a results.json file (InputError naming the file and a missing key)."""
     return Results.from_json(io.read_json(path), str(path))
@@ -249,19 +258,22 @@ def read(path):
 
 def write(path, results):
     """results.json, written atomically; compact (no indentation: the C JSON encoder, about
-    20 x faster than an indented dump for 25,000 points), the points table formatted by
-    PointTable.json_text (the same text, without 75,000 dicts)."""
-    data = results.to_json(points=False)
-    keys = list(data)
-    at = keys.index("points")
-    head = io.json_text({k: data[k] for k in keys[:at]})
-    tail = io.json_text({k: data[k] for k in keys[at + 1:]})
-    text = (head[:-1] + ("," if at else "") + '"points":' + results.points.json_text()
-            + ("," + tail[1:] if len(keys) > at + 1 else "}"))
+    20 x faster than an indented dump for 25,000 points), the tables of points and check
+    point offsets formatted by their json_text (the same text, without 100,000 dicts)."""
+    texts = []
+
+    def table_text(table):  # the encoder calls it for the tables, which are no dicts
+        texts.append(table.json_text())
+        return f"\0table {len(texts) - 1}\0"
+
+    text = io.json_text(results.to_json(tables=False), default=table_text)
+    for i, table in enumerate(texts):
+        text = text.replace(io.json_text(f"\0table {i}\0"), table, 1)
     io.atomic_write(path, lambda h: h.write(text))
 
 
 def write_points(path, results):
     """points.csv: the adjusted object points in the reference.csv form (docs/conventions.md),
     so that a later calibration in the same room can use them as its reference.csv."""
-    io.write_points(path, *results.point_arrays())
+    points = results.points
+    io.write_points(path, *points.arrays(), columns=points.float_columns())

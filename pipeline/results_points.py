@@ -4,6 +4,7 @@
 dicts for the JSON, took longer than the adjustment's iterations. A PointTable keeps the ids,
 coordinates, standard deviations and roles as arrays, gives an ObjectPoint only when one is
 looked up, and writes and reads the results.json "points" object in one pass over lists.
+PointOffsets does the same for the check points' offsets (check_points.points).
 Estimate and ObjectPoint (and the strict-reading helpers) live here so that results.py and
 this module share them without an import cycle.
 """
@@ -15,6 +16,7 @@ from json.encoder import encode_basestring_ascii
 import numpy as np
 
 from pipeline.errors import InputError
+from pipeline.io import float_columns
 
 XYZ = ("X", "Y", "Z")
 
@@ -64,16 +66,41 @@ class ObjectPoint:
                          for ax in XYZ), need(data, "role", where))
 
 
-class PointTable(Mapping):
+class _Table(Mapping):
+    """A read-only {point id: entry} over arrays, the entry built when it is looked up."""
+
+    def __init__(self, ids):
+        self.ids = tuple(ids)
+        self._index = None
+
+    def _row(self, pid):
+        if self._index is None:
+            self._index = {p: i for i, p in enumerate(self.ids)}
+        return self._index[pid]
+
+    def __iter__(self):
+        return iter(self.ids)
+
+    def __len__(self):
+        return len(self.ids)
+
+    def _json(self, fmt, columns):
+        """{"id":fmt % (columns of a row),...}: one format per point, the text json.dumps
+        writes for the same dicts (a float's repr is what the encoder writes)."""
+        rows = zip(map(encode_basestring_ascii, self.ids), *columns)
+        return "{" + ",".join(map(fmt.__mod__, rows)) + "}"
+
+
+class PointTable(_Table):
     """{point id: ObjectPoint} over arrays: ids (P,), xyz_m (P, 3), std_m (P, 3) (0 for a
     fixed coordinate), roles (P,)."""
 
     def __init__(self, ids, xyz_m, std_m, roles):
-        self.ids = tuple(ids)
+        super().__init__(ids)
         self.xyz_m = np.asarray(xyz_m, float).reshape(-1, 3)
         self.std_m = np.asarray(std_m, float).reshape(-1, 3)
         self.roles = tuple(roles)
-        self._index = None
+        self._columns = None
 
     @classmethod
     def from_points(cls, points):
@@ -85,17 +112,9 @@ class PointTable(Mapping):
                    [[e.std for e in p.xyz] for p in values], [p.role for p in values])
 
     def __getitem__(self, pid):
-        if self._index is None:
-            self._index = {p: i for i, p in enumerate(self.ids)}
-        i = self._index[pid]
+        i = self._row(pid)
         return ObjectPoint(tuple(Estimate(float(v), float(s))
                                  for v, s in zip(self.xyz_m[i], self.std_m[i])), self.roles[i])
-
-    def __iter__(self):
-        return iter(self.ids)
-
-    def __len__(self):
-        return len(self.ids)
 
     def __eq__(self, other):
         if isinstance(other, PointTable):
@@ -120,20 +139,26 @@ class PointTable(Mapping):
                       "Z": {"value": r[2], "std": r[5]}, "role": role}
                 for pid, r, role in zip(self.ids, rows, self.roles)}
 
-    POINT_JSON = ('{"X":{"value":%r,"std":%r},"Y":{"value":%r,"std":%r},'
-                  '"Z":{"value":%r,"std":%r},"role":%s}')
+    POINT_JSON = ('%s:{"X":{"value":%s,"std":%s},"Y":{"value":%s,"std":%s},'
+                  '"Z":{"value":%s,"std":%s},"role":%s}')
+
+    def float_columns(self):
+        """io.float_columns of (X, Y, Z, sX, sY, sZ), made once for results.json and
+        points.csv."""
+        if self._columns is None:
+            self._columns = float_columns(np.hstack([self.xyz_m, self.std_m]))
+        return self._columns
 
     def json_text(self):
         """json.dumps(self.to_json(), separators=(",", ":")), text for text (a float's repr
         is what the encoder writes), by one format per point: 5 x faster than building and
         encoding 25,000 nested dicts. ValueError for a non-finite value, as json.dumps."""
-        rows = np.hstack([self.xyz_m, self.std_m])
-        if not np.isfinite(rows).all():
+        if not (np.isfinite(self.xyz_m).all() and np.isfinite(self.std_m).all()):
             raise ValueError("Out of range float values are not JSON compliant")
-        fmt, quote = self.POINT_JSON, encode_basestring_ascii
-        parts = [f"{quote(pid)}:{fmt % (x, sx, y, sy, z, sz, quote(role))}"
-                 for pid, (x, y, z, sx, sy, sz), role in zip(self.ids, rows.tolist(), self.roles)]
-        return "{" + ",".join(parts) + "}"
+        x, y, z, sx, sy, sz = self.float_columns()
+        quoted = {role: encode_basestring_ascii(role) for role in set(self.roles)}
+        return self._json(self.POINT_JSON, (x, sx, y, sy, z, sz,
+                                            map(quoted.__getitem__, self.roles)))
 
     @classmethod
     def from_json(cls, data, where):
@@ -150,3 +175,32 @@ class PointTable(Mapping):
             return cls.from_points({pid: ObjectPoint.from_json(p, f"{where}.{pid}")
                                     for pid, p in data.items()})
         return cls(data.keys(), values[:, :3], values[:, 3:], [r[6] for r in rows])
+
+
+OFFSETS = ("dX", "dY", "dZ")
+
+
+class PointOffsets(_Table):
+    """check_points.points of results.json, {point id: {"dX", "dY", "dZ"}} in mm, over the
+    arrays ids (P,) and d_mm (P, 3): like PointTable, no 25,000 dicts to build and encode."""
+
+    JSON = '%s:{"dX":%s,"dY":%s,"dZ":%s}'
+
+    def __init__(self, ids, d_mm):
+        super().__init__(ids)
+        self.d_mm = np.asarray(d_mm, float).reshape(-1, 3)
+
+    def __getitem__(self, pid):
+        return dict(zip(OFFSETS, self.d_mm[self._row(pid)].tolist()))
+
+    def __repr__(self):
+        return f"PointOffsets({len(self)} points)"
+
+    def to_json(self):
+        return {pid: dict(zip(OFFSETS, d)) for pid, d in zip(self.ids, self.d_mm.tolist())}
+
+    def json_text(self):
+        """json.dumps(self.to_json(), separators=(",", ":")), text for text."""
+        if not np.isfinite(self.d_mm).all():
+            raise ValueError("Out of range float values are not JSON compliant")
+        return self._json(self.JSON, float_columns(self.d_mm))

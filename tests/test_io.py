@@ -161,3 +161,21 @@ def test_non_utf8_byte_is_named_by_its_place_in_the_file(tmp_path):
     path.write_bytes(b"id,X,Y,Z\n" + b"A,1,2,3\n" * 2000 + b"\xff,1,2,3\n")
     with pytest.raises(InputError, match=f"ref.csv: not UTF-8 text \\(byte {9 + 8 * 2000}\\)"):
         io.read_reference(path)
+
+
+def test_points_csv_is_the_csv_modules_text_for_ids_that_need_quotes(tmp_path):
+    import csv
+
+    ids, roles = ("a,b", 'q"x', "plain"), ("tie", "check", "control")
+    xyz, std = [[1.5, 2.0, -3.25], [0.1, 0.2, 1e-20], [4.0, 5.0, 6.0]], [[0.0] * 3, [1e-3] * 3,
+                                                                        [2e-3, 0.0, 3e-3]]
+    for names in (ids, ("A", "B", "C")):  # quoted through the csv module; plain by one join
+        io.write_points(tmp_path / "points.csv", names, xyz, std, roles)
+        with open(tmp_path / "expected.csv", "w", newline="", encoding="utf-8") as handle:
+            writer = csv.writer(handle, lineterminator="\n")
+            writer.writerow(io.POINT_COLUMNS)
+            writer.writerows([n, *p, *(s if s > 0 else None for s in e), r]
+                             for n, p, e, r in zip(names, xyz, std, roles))
+        assert (tmp_path / "points.csv").read_text(encoding="utf-8") \
+            == (tmp_path / "expected.csv").read_text(encoding="utf-8")
+        assert io.read_reference(tmp_path / "points.csv").ids == names

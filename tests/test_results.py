@@ -110,3 +110,17 @@ def test_a_bad_point_entry_names_the_point_and_the_value(adjusted, tmp_path, bad
     file.write_text(json.dumps(data), encoding="utf-8")
     with pytest.raises(InputError, match=rf"^{file}: points\.{pid}.*{match}"):
         results.read(file)
+
+
+def test_check_point_offsets_are_a_mapping_written_as_the_encoders_text(adjusted):
+    res, _ = adjusted
+    offsets = res.check_points["points"]
+    assert isinstance(offsets, results.PointOffsets) and len(offsets) == res.check_points["n"]
+    pid = offsets.ids[3]
+    assert offsets[pid] == dict(zip(("dX", "dY", "dZ"), offsets.d_mm[3].tolist()))
+    odd = results.PointOffsets(['a"b', "c,d\u00e9"], [[1.0, -2.5, 1e-300], [0.1, 0.2, 3e20]])
+    assert odd.json_text() == json.dumps(odd.to_json(), separators=(",", ":"))
+    assert json.loads(json.dumps(res.to_json()))["check_points"]["points"][pid]["dZ"] \
+        == offsets.d_mm[3, 2]
+    with pytest.raises(ValueError, match="JSON compliant"):
+        results.PointOffsets(["a"], [[1.0, np.inf, 0.0]]).json_text()

@@ -28,7 +28,14 @@ from pipeline.camera import (
     rad_to_gon,
 )
 from pipeline.orient.geometry import rotation_from_vector
-from pipeline.results import Estimate, PointTable, ResidualTable, Results, Sensor
+from pipeline.results import (
+    Estimate,
+    PointOffsets,
+    PointTable,
+    ResidualTable,
+    Results,
+    Sensor,
+)
 
 
 def _angle_jacobian(rotation, eps=1e-6):
@@ -205,8 +212,7 @@ class AdjustmentResult:
         return {"n": len(ids), "rms_mm": dict(zip("XYZ", map(float, rms))),
                 "transform": "similarity" if free else "none",
                 "fitted_on": int(fit.sum()) if free else 0,
-                "points": {pid: {"dX": d[0], "dY": d[1], "dZ": d[2]}
-                           for pid, d in zip(ids, diff_mm.tolist())}}
+                "points": PointOffsets(ids, diff_mm)}
 
     def _max_incidence_deg(self):
         """The widest ray of any used observation: the calibrated field (for exports)."""

@@ -7,6 +7,7 @@ builds a Results; the report, compare, exports and rectify read one.
 """
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -75,14 +76,26 @@ class Sensor:
                    _number(_need(data, "pixel_size_mm", where), f"{where}.pixel_size_mm"))
 
 
-@dataclass(frozen=True)
 class ResidualTable:
-    """The image residuals of the used observations (not in results.json)."""
+    """The image residuals of the used observations (not in results.json): uv_px (N, 2)
+    measured, residual_px (N, 2) measured - computed, and the image name and point id of
+    each, as indices into `image_names` and `point_ids` (the (N,) tuples `images` and `ids`
+    are made when asked for: a run without a report does without 180,000 lookups)."""
 
-    images: tuple         # (N,) image names
-    ids: tuple            # (N,) point ids
-    uv_px: np.ndarray     # (N, 2) measured
-    residual_px: np.ndarray  # (N, 2) measured - computed
+    def __init__(self, image_names, image_index, point_ids, point_index, uv_px, residual_px):
+        self._names = (tuple(image_names), np.asarray(image_index, int),
+                       tuple(point_ids), np.asarray(point_index, int))
+        self.uv_px, self.residual_px = uv_px, residual_px
+
+    @cached_property
+    def images(self):
+        names, index = self._names[:2]
+        return tuple(map(names.__getitem__, index.tolist()))
+
+    @cached_property
+    def ids(self):
+        names, index = self._names[2:]
+        return tuple(map(names.__getitem__, index.tolist()))
 
 
 # Keys of results.json in the order they are written. Optional: max_incidence_deg (the

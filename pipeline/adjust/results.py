@@ -223,8 +223,8 @@ class AdjustmentResult:
 
     def _residual_table(self):
         layout, order = self.layout, self._input_order
-        return ResidualTable(tuple(layout.images[a] for a in layout.obs_image[order]),
-                             tuple(layout.point_ids[p] for p in layout.obs_point[order]),
+        return ResidualTable(layout.images, layout.obs_image[order],
+                             layout.point_ids, layout.obs_point[order],
                              layout.uv_px[order], self.lin.residual_px[order])
 
     def results(self):

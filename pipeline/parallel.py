@@ -19,13 +19,10 @@ own footprint, so `jobs: 1000` on 2 cores starts 2 processes.
 
 import ctypes
 import logging
-import multiprocessing
 import os
 import signal
 import threading
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
 
 from pipeline.errors import ConfigError
 
@@ -73,6 +70,8 @@ def worker_count(jobs, n_items, memory_per_item=0, budget=None):
 def process_context():
     """forkserver, not fork: forking a process that runs threads (BLAS, OpenCV, Dask, a test
     runner's) can copy a held lock into the child, which then hangs on its first import."""
+    import multiprocessing  # here: pipeline.limits imports this module on every command's path
+
     return multiprocessing.get_context("forkserver")
 
 
@@ -139,6 +138,8 @@ def map_items(func, items, executor="local", jobs=0, scheduler="", memory_per_it
 
 
 def _map_local(func, items, workers):
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=process_context(),
                                initializer=_worker_init, initargs=(os.getpid(),))
     finished = False
@@ -155,6 +156,8 @@ def _map_local(func, items, workers):
 
 
 def _local_outcome(future):
+    from concurrent.futures.process import BrokenProcessPool
+
     try:
         return future.result()
     except BrokenProcessPool as exc:  # a worker was killed (out of memory, kill -9)

@@ -6,6 +6,7 @@ on stderr and the exit status (2 bad input, 1 no convergence); `--debug` shows t
 """
 
 import argparse
+import gc
 import importlib
 import signal
 import sys
@@ -79,7 +80,9 @@ def _raise_terminated(signum, frame):
 
 
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else list(argv)
+    """Run the command of argv (default: the program's arguments) -> exit status."""
+    program = argv is None  # the console script or python -m pipeline: the process ends next
+    argv = sys.argv[1:] if program else list(argv)
     # Only the named command's arguments: `fisheye --help` lists the commands from COMMANDS,
     # `fisheye adjust ...` imports pipeline.commands.adjust alone.
     name = chosen_command(argv)
@@ -92,6 +95,11 @@ def main(argv=None):
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+        if program:
+            # The exit's garbage collections traverse every object still alive (0.08 s after
+            # adjusting 25,000 points); frozen ones are skipped. Everything is written and
+            # closed by now, and atexit handlers still run.
+            gc.freeze()
 
 
 def _run(args):

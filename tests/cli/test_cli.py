@@ -67,3 +67,13 @@ def test_chosen_command_skips_the_top_level_options():
     assert chosen_command(["--debug", "adjust", "c.yaml"]) == "adjust"
     assert chosen_command(["--help"]) is None
     assert chosen_command(["calibrate", "c.yaml"]) is None
+
+
+def test_only_the_program_freezes_the_collector_for_its_exit():
+    # main() as the program freezes the objects alive at its end (the exit's collections
+    # skip them); called with arguments, in a caller that goes on, it leaves them alone.
+    code = ("import gc, sys; from pipeline.cli import main; main(['adjust', 'none.yaml']);"
+            "print(gc.get_freeze_count()); sys.argv = ['fisheye', 'adjust', 'none.yaml'];"
+            "main(); print(gc.get_freeze_count() > 0)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.stdout.split() == ["0", "True"], proc.stderr

@@ -208,7 +208,7 @@ class AdjustmentResult:
             return None
         diff_mm = diff * 1000.0
         rms = np.sqrt((diff_mm**2).mean(0))
-        ids = [layout.point_ids[p] for p in np.flatnonzero(check)]
+        ids = list(map(layout.point_ids.__getitem__, np.flatnonzero(check).tolist()))
         return {"n": len(ids), "rms_mm": dict(zip("XYZ", map(float, rms))),
                 "transform": "similarity" if free else "none",
                 "fitted_on": int(fit.sum()) if free else 0,

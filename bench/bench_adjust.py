@@ -43,8 +43,12 @@ def _child_cpu_s():
 
 
 def _whole_process(rows, label, block, target, repeats, config=CONFIG):
-    """`fisheye adjust` on the block's csv files in a child process, one BLAS thread."""
+    """`fisheye adjust` on the block's csv files in a child process, one BLAS thread, with
+    the pipeline's bytecode cached as an installed package has it (pip compiles it): with
+    PYTHONDONTWRITEBYTECODE set, as in some shells, each run compiles ~90 modules again
+    (~0.07 s), so the child runs without it and the first run writes the cache."""
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         io.write_observations(tmp / "observations.csv", block.observations)

@@ -115,6 +115,7 @@ def test_atomic_write_removes_temp_files_of_dead_writers_only(tmp_path):
     "\n\nimage,id,u,v,note\n\na,1,1,2,x\n\n\nb,2,3,4,\n",
     "image,id,u,v",
     "image , id,u,v\n  ,1,2,3\n",
+    "image,id,u,v,\na,1,2,3,\nb,2,4,5,",                # a trailing comma, no last newline
 ])
 def test_plain_split_is_the_csv_modules(text):
     # The split without the csv module is a shortcut for the files it accepts: same table.

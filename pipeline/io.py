@@ -452,7 +452,7 @@ def write_points(path, ids, xyz_m, std_m, roles, columns=None):
 
 def _plain_fields(texts):
     """True if no text needs quotes in a csv file (csv.QUOTE_MINIMAL)."""
-    joined = "".join(texts)
+    joined = "".join(map(str, texts))
     return not any(c in joined for c in ',"\r\n')
 
 

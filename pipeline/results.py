@@ -19,8 +19,7 @@ from pipeline.results_points import need as _need
 from pipeline.results_points import number as _number
 
 __all__ = ["XYZ", "Estimate", "ObjectPoint", "PointOffsets", "PointTable", "ResidualTable",
-           "Results",
-           "Sensor", "read", "write", "write_points"]
+           "Results", "Sensor", "read", "write", "write_points"]
 PARAMETER = "camera parameter"
 
 
@@ -83,19 +82,17 @@ class ResidualTable:
     are made when asked for: a run without a report does without 180,000 lookups)."""
 
     def __init__(self, image_names, image_index, point_ids, point_index, uv_px, residual_px):
-        self._names = (tuple(image_names), np.asarray(image_index, int),
-                       tuple(point_ids), np.asarray(point_index, int))
         self.uv_px, self.residual_px = uv_px, residual_px
+        self._image_names, self._image_index = tuple(image_names), np.asarray(image_index)
+        self._point_ids, self._point_index = tuple(point_ids), np.asarray(point_index)
 
     @cached_property
     def images(self):
-        names, index = self._names[:2]
-        return tuple(map(names.__getitem__, index.tolist()))
+        return tuple(map(self._image_names.__getitem__, self._image_index.tolist()))
 
     @cached_property
     def ids(self):
-        names, index = self._names[2:]
-        return tuple(map(names.__getitem__, index.tolist()))
+        return tuple(map(self._point_ids.__getitem__, self._point_index.tolist()))
 
 
 # Keys of results.json in the order they are written. Optional: max_incidence_deg (the

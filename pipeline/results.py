@@ -273,6 +273,8 @@ def write(path, results):
     texts = []
 
     def table_text(table):  # the encoder calls it for the tables, which are no dicts
+        if not isinstance(table, (PointTable, PointOffsets)):
+            raise TypeError(f"Object of type {type(table).__name__} is not JSON serializable")
         texts.append(table.json_text())
         return f"\0table {len(texts) - 1}\0"
 

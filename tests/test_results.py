@@ -124,3 +124,9 @@ def test_check_point_offsets_are_a_mapping_written_as_the_encoders_text(adjusted
         == offsets.d_mm[3, 2]
     with pytest.raises(ValueError, match="JSON compliant"):
         results.PointOffsets(["a"], [[1.0, np.inf, 0.0]]).json_text()
+
+
+def test_a_value_that_is_no_json_is_the_encoders_error(adjusted, tmp_path):
+    res, _ = adjusted
+    with pytest.raises(TypeError, match="ndarray is not JSON serializable"):
+        results.write(tmp_path / "bad.json", replace(res, warnings=(np.zeros(2),)))

@@ -9,7 +9,6 @@ import csv
 import json
 import math
 import os
-import socket
 import tempfile
 from dataclasses import dataclass
 from io import StringIO
@@ -320,7 +319,17 @@ def write_reference(path, ref):
     write_csv(path, ["id", "X", "Y", "Z", "sX", "sY", "sZ", "role"], rows)
 
 
-_HOST = socket.gethostname().replace("-", "_")[:40] or "host"
+def _hostname():
+    """socket.gethostname(), from os.uname where there is one (importing socket costs 3 ms
+    of every command)."""
+    if hasattr(os, "uname"):
+        return os.uname().nodename
+    import socket  # Windows
+
+    return socket.gethostname()
+
+
+_HOST = _hostname().replace("-", "_")[:40] or "host"
 
 
 def temp_prefix(path, pid=None):

@@ -180,3 +180,9 @@ def test_points_csv_is_the_csv_modules_text_for_ids_that_need_quotes(tmp_path):
         assert (tmp_path / "points.csv").read_text(encoding="utf-8") \
             == (tmp_path / "expected.csv").read_text(encoding="utf-8")
         assert io.read_reference(tmp_path / "points.csv").ids == names
+
+
+def test_temp_files_carry_the_hosts_name():
+    import socket
+
+    assert io._hostname() == socket.gethostname()

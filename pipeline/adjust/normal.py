@@ -20,8 +20,8 @@ import numpy as np
 
 from pipeline.adjust import flex, rigid
 from pipeline.adjust.factor import Factor
-from pipeline.adjust.pairs import index_sum, pair_sums, segment_sum
-from pipeline.adjust.small import bmm, inverse_sym3, tmm
+from pipeline.adjust.pairs import pair_sums
+from pipeline.adjust.small import inverse_sym3
 from pipeline.errors import ConvergenceError
 from pipeline.orient import geometry
 
@@ -30,11 +30,24 @@ from pipeline.orient import geometry
 class Linearisation:
     residual_px: np.ndarray  # (N, 2) observed - computed
     valid: np.ndarray        # (N,) the model images the point from the current pose
-    jr: np.ndarray           # (N, 2, 6 + k) whitened Jacobian of the reduced unknowns
-    jp: np.ndarray           # (N, 2, 3) whitened Jacobian of the point (0 for fixed points)
-    lw: np.ndarray           # (N, 2) whitened residuals
+    rows: np.ndarray         # (N, 2, K + 4) whitened rows [jr | lw | jp], one array (below)
     prior_w: np.ndarray      # (P, 3) 1 / sigma of weighted control points, else 0
     prior_lw: np.ndarray     # (P, 3) whitened reference - current of weighted points
+
+    @property
+    def jr(self):
+        """(N, 2, K) whitened Jacobian of the reduced unknowns (6 + k local columns)."""
+        return self.rows[:, :, :-4]
+
+    @property
+    def lw(self):
+        """(N, 2) whitened residuals."""
+        return self.rows[:, :, -4]
+
+    @property
+    def jp(self):
+        """(N, 2, 3) whitened Jacobian of the point (0 for fixed points)."""
+        return self.rows[:, :, -3:]
 
     @property
     def cost(self):
@@ -50,7 +63,10 @@ LINEARISE_CHUNK = 16384  # observations per vectorised pass: temporaries stay in
 def linearise(layout, state):
     """The Linearisation at `state`, in chunks of LINEARISE_CHUNK observations: the two
     dozen (chunk, 2, 3) temporaries of the Jacobian stay in the CPU cache (all at once, a
-    block of 600,000 observations took 3 x longer per observation than one of 90,000)."""
+    block of 600,000 observations took 3 x longer per observation than one of 90,000).
+    The rows [jr | lw | jp] of an observation are one array, so that the normal equations
+    take every product of them with jp (N_pp, b_p, N_pr) from one batched product and
+    N_rr, b_r from one product per image (Normals)."""
     n = len(layout.obs_image)
     est = layout.est_index
     uv = np.empty((n, 2))
@@ -58,9 +74,9 @@ def linearise(layout, state):
     nb = 6 * len(layout.board_names)  # rigid boards' pose unknowns (pipeline/adjust/rigid.py)
     nf = 0 if layout.flex is None else 2 * len(layout.flex.names)  # flex (flex.py)
     k = 6 + len(est) + nb
-    jr = np.empty((n, 2, k + nf))
+    rows = np.empty((n, 2, k + nf + 4))
+    jr, jp = rows[:, :, :k + nf], rows[:, :, -3:]
     d_flex = flex.point_derivative(layout, state) if nf else None
-    jp = np.empty((n, 2, 3))
     w = 1.0 / layout.sigma_px
     for s in range(0, n, LINEARISE_CHUNK):
         e = min(s + LINEARISE_CHUNK, n)
@@ -79,10 +95,11 @@ def linearise(layout, state):
                         out=jr[s:e, :, k:])
         np.multiply(d_point, ws * layout.point_free[p][:, None, None], out=jp[s:e])
     residual = layout.uv_px - uv
+    np.multiply(residual, w, out=rows[:, :, -4])
     prior_w = np.where(layout.weighted[:, None], 1.0 / layout.point_sigma_m, 0.0)
     prior_w = np.nan_to_num(prior_w)
     prior_lw = np.nan_to_num((layout.point_reference - state.points) * prior_w)
-    return Linearisation(residual, valid, jr, jp, residual * w, prior_w, prior_lw)
+    return Linearisation(residual, valid, rows, prior_w, prior_lw)
 
 
 def matvec(a, b):
@@ -97,17 +114,8 @@ def matvec(a, b):
 
 
 def scatter_points(values, layout):
-    return index_sum(layout.obs_point, values, layout.n_points)
-
-
-def per_image_products(left, right, layout):
-    """(n_images, q, r): sum over each image's observations of left_i^T right_i, for left
-    (N, m, q) and right (N, m, r), one matrix product per image (no (N, q, r) temporary)."""
-    out = np.empty((layout.n_images, left.shape[2], right.shape[2]))
-    for a in range(layout.n_images):
-        s, e = layout.starts[a], layout.starts[a + 1]
-        out[a] = left[s:e].reshape(-1, left.shape[2]).T @ right[s:e].reshape(-1, right.shape[2])
-    return out
+    """(P, ...) sums over each point's observations of values (N, ...)."""
+    return layout.point_sums(None, values)
 
 
 def local_columns(layout):
@@ -121,6 +129,12 @@ def local_columns(layout):
     return tuple(out)
 
 
+def _image_rows(layout, values, a):
+    """values (N, m, ...) of image a's observations as a (n_a m, ...) matrix (a view)."""
+    s, e = layout.starts[a], layout.starts[a + 1]
+    return values[s:e].reshape((-1,) + values.shape[2:])
+
+
 class Normals:
     """Normal equations at one linearisation; `reduce(damping)` gives the Schur system.
 
@@ -130,35 +144,28 @@ class Normals:
 
     def __init__(self, layout, lin):
         self.layout, self.lin = layout, lin
-        cols = layout.cols
-        n_r = layout.n_reduced
+        rows, k = lin.rows, lin.rows.shape[2] - 4
+        n_r, cols = layout.n_reduced, layout.cols
         self.nrr = np.zeros((n_r, n_r))
-        blocks = per_image_products(lin.jr, lin.jr, layout)
-        for a in range(layout.n_images):
-            self.nrr[np.ix_(cols[a], cols[a])] += blocks[a]
-        per_image = np.empty((layout.n_images, lin.jr.shape[2]))
-        for a in range(layout.n_images):  # J_a^T l_a: one product per image
-            s, e = layout.starts[a], layout.starts[a + 1]
-            per_image[a] = lin.jr[s:e].reshape(-1, lin.jr.shape[2]).T @ lin.lw[s:e].ravel()
         self.br = np.zeros(n_r)
-        np.add.at(self.br, cols, per_image)
+        for a in range(layout.n_images):  # [J_a | l_a]^T [J_a | l_a]: one product per image
+            r = _image_rows(layout, rows, a)[:, :k + 1]
+            block = r.T @ r
+            self.nrr[np.ix_(cols[a], cols[a])] += block[:k, :k]
+            self.br[cols[a]] += block[:k, k]
         own, shared = local_columns(layout)
-        # Per point, sum_i jp_i^T [jp_i | l_i | jr_i(shared)], row by row of the Jacobians
-        # (point_sums: products with jp_i[r, k] as the weights; no (N, 3, g) array).
-        sums = np.zeros((layout.n_points, 3, 4 + layout.shared_local.sum()))
-        point_sums = layout.point_sums
-        for r in range(2):
-            values = np.concatenate([lin.jp[:, r], lin.lw[:, r, None], lin.jr[:, r, shared]],
-                                    axis=1)
-            for k in range(3):
-                sums[:, k] += point_sums(lin.jp[:, r, k], values)
-        npp = np.ascontiguousarray(sums[:, :, :3])
+        # jp_i^T [jr_i | l_i | jp_i] per observation (N, 3, K + 4): N_pr, b_p and N_pp
+        # terms; summed per point (the image-own columns with them: one sparse product
+        # of the whole array is cheaper than gathering the other columns first).
+        prod = np.swapaxes(lin.jp, 1, 2) @ rows
+        sums = scatter_points(prod, layout)
+        npp = np.ascontiguousarray(sums[:, :, k + 1:])
         npp[:, [0, 1, 2], [0, 1, 2]] += lin.prior_w**2
         npp[~layout.point_free] = np.eye(3)  # fixed points: placeholders, never used
         self.npp = npp
-        self.bp = sums[:, :, 3] + lin.prior_w * lin.prior_lw
-        self.wo = tmm(lin.jp, lin.jr[:, :, own])
-        self.ws = np.ascontiguousarray(sums[:, :, 4:])
+        self.bp = sums[:, :, k] + lin.prior_w * lin.prior_lw
+        self.wo = np.ascontiguousarray(prod[:, :, own])
+        self.ws = np.ascontiguousarray(sums[:, :, shared])
 
     def check_points_determined(self):
         """ConvergenceError for points whose rays are (nearly) parallel: a singular block."""
@@ -188,8 +195,8 @@ class Normals:
         npp = self.npp.copy()
         npp[:, [0, 1, 2], [0, 1, 2]] *= 1.0 + damping
         ninv = inverse_sym3(npp)
-        vo = bmm(ninv[layout.obs_point], self.wo)  # N_pp^-1 N_pr, own columns (N, 3, ko)
-        vs = bmm(ninv, self.ws)                    # shared columns, per point (P, 3, g)
+        vo = np.take(ninv, layout.obs_point, axis=0) @ self.wo  # N_pp^-1 N_pr, own (N, 3, ko)
+        vs = ninv @ self.ws                                     # shared, per point (P, 3, g)
         s = self.nrr.copy()
         s[np.diag_indices_from(s)] *= 1.0 + damping
         plan, own = layout.plan, layout.own_cols
@@ -203,9 +210,9 @@ class Normals:
         if len(sc):
             own_shared = np.empty((layout.n_images, vo.shape[2], len(sc)))
             for a in range(layout.n_images):  # gathered per image: no (N, 3, g) copy of ws
-                i, e = layout.starts[a], layout.starts[a + 1]
-                own_shared[a] = vo[i:e].reshape(-1, vo.shape[2]).T \
-                    @ self.ws[layout.obs_point[i:e]].reshape(-1, len(sc))
+                pts = layout.obs_point[layout.starts[a]:layout.starts[a + 1]]
+                own_shared[a] = _image_rows(layout, vo, a).T \
+                    @ np.take(self.ws, pts, axis=0).reshape(-1, len(sc))
             s[own[:, :, None], sc] -= own_shared
             s[sc[:, None], own[:, None, :]] -= np.swapaxes(own_shared, 1, 2)
             s[np.ix_(sc, sc)] -= vs.reshape(-1, len(sc)).T @ self.ws.reshape(-1, len(sc))
@@ -226,9 +233,11 @@ class Reduced:
         """b_r - N_rp N_pp^-1 b_p for (n_r, ...) and (P, 3, ...) right-hand sides."""
         layout = self.normals.layout
         out = b_r.copy()
-        vb = matvec(np.swapaxes(self.vo, 1, 2), b_p[layout.obs_point])  # (N, ko, ...)
-        own = segment_sum(vb, layout.starts)  # per image
-        out[layout.own_cols] -= own  # distinct columns per image
+        own = layout.own_cols
+        for a in range(layout.n_images):  # one product per image
+            pts = layout.obs_point[layout.starts[a]:layout.starts[a + 1]]
+            bp_a = np.take(b_p, pts, axis=0).reshape((-1,) + b_p.shape[2:])
+            out[own[a]] -= _image_rows(layout, self.vo, a).T @ bp_a
         sc = layout.shared_cols
         if len(sc):
             flat = b_p.reshape((-1,) + b_p.shape[2:])
@@ -239,11 +248,16 @@ class Reduced:
         """N_pp^-1 (b_p - N_pr x_r)."""
         layout = self.normals.layout
         normals = self.normals
-        x_own = x_r[layout.own_cols][layout.obs_image]  # (N, ko, ...)
-        wx = scatter_points(matvec(normals.wo, x_own), layout)
+        own, extra = layout.own_cols, x_r.shape[1:]
+        wx = np.empty((len(layout.obs_point), 3) + extra)
+        for a in range(layout.n_images):  # N_pr x_r of the own columns: one product per image
+            s, e = layout.starts[a], layout.starts[a + 1]
+            wx[s:e] = (_image_rows(layout, normals.wo, a) @ x_r[own[a]]).reshape(
+                (-1, 3) + extra)
+        wx = scatter_points(wx, layout)
         sc = layout.shared_cols
         if len(sc):
-            wx += matvec(normals.ws, np.broadcast_to(x_r[sc], (layout.n_points,) + x_r[sc].shape))
+            wx += (normals.ws.reshape(-1, len(sc)) @ x_r[sc]).reshape(wx.shape)
         return matvec(self.ninv, b_p - wx)
 
     def factor(self, null_space=None, reuse=None, overwrite=False):

@@ -12,11 +12,13 @@ common camera): only the own ones need pair blocks; the shared ones are summed p
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.sparse import csr_matrix
 
 CHUNK = 1 << 19  # ray pairs per product batch: bounds the temporary memory (~100 MB)
+LOOP_SEGMENT = 32  # mean ray pairs per image pair from which one BLAS product per pair wins
 
 
 @dataclass(frozen=True)
@@ -31,14 +33,78 @@ class PairPlan:
     def n_pairs(self):
         return len(self.pair_a)
 
+    @property
+    def looped(self):
+        """One BLAS product per image pair (few images sharing many points each), else
+        batched products and segment sums (many images: a Python loop over 500,000 pairs
+        is slower than numpy's batched matmul of 6 x 3 matrices)."""
+        return bool(self.n_pairs) and self.segments[-1] >= LOOP_SEGMENT * self.n_pairs
+
+    @cached_property
+    def loop(self):
+        """The index arrays of the looped products, built once per plan (LoopRays)."""
+        return LoopRays(self)
+
+
+class LoopRays:
+    """The rays of a PairPlan as the looped products use them.
+
+    same: (n_pairs,) the pair is an image with itself, whose rays are (i, i) (an image sees
+    a point once); `own_range` (lo, lo + length) where those are contiguous observations (every
+    point of the image free) and need no gather; `i`, `j` the rays of the pairs of two images,
+    `at` (n_pairs + 1,) their first row (3 per ray) in the gathered arrays; `sums` the sums
+    over the observations of rows gathered at [i, j]."""
+
+    def __init__(self, plan):
+        seg = plan.segments
+        self.lengths = np.diff(seg)
+        self.same = plan.pair_a == plan.pair_b
+        self.lo = np.minimum.reduceat(plan.ray_i, seg[:-1])
+        hi = np.maximum.reduceat(plan.ray_i, seg[:-1])
+        self.own_range = self.same & (hi - self.lo + 1 == self.lengths)
+        rays = np.flatnonzero(np.repeat(~self.same, self.lengths))
+        self.i, self.j = plan.ray_i[rays], plan.ray_j[rays]
+        self.at = 3 * np.concatenate([[0], np.cumsum(np.where(self.same, 0, self.lengths))])
+        n_obs = max(int(plan.ray_i.max(initial=-1)), int(plan.ray_j.max(initial=-1))) + 1
+        self.sums = IndexSums(np.concatenate([self.i, self.j]), n_obs)
+
+    def own_rays(self, plan, n):
+        """Observations of the image pair n = (a, a): a slice where contiguous."""
+        if self.own_range[n]:
+            return slice(self.lo[n], self.lo[n] + self.lengths[n])
+        return plan.ray_i[plan.segments[n]:plan.segments[n + 1]]
+
+
+def _csr(weights, order, indptr, shape):
+    return csr_matrix((weights, order, indptr), shape=shape)
+
+
+class IndexSums:
+    """Sums by index, out[t] = sum over the items m with index[m] == t of w_m x_m, as sparse
+    matrix products whose structure (items sorted by index) is built once: the products
+    w_m x_m are never formed as an (M, ...) array, and np.add.at on (M, 3, 16) blocks is
+    ~10 x slower."""
+
+    def __init__(self, index, n):
+        self.order = np.argsort(index, kind="stable")
+        self.indptr = np.searchsorted(index[self.order], np.arange(n + 1))
+        self.shape = (n, len(index))
+
+    @cached_property
+    def _ones(self):
+        return _csr(np.ones(self.shape[1]), self.order, self.indptr, self.shape)
+
+    def __call__(self, weights, values):
+        """(n, ...): weights (M,) or None (all 1), values (M, ...)."""
+        rows = self._ones if weights is None else \
+            _csr(weights[self.order], self.order, self.indptr, self.shape)
+        flat = values.reshape(len(values), int(np.prod(values.shape[1:])))
+        return np.asarray(rows @ flat).reshape((self.shape[0],) + values.shape[1:])
+
 
 def index_sum(index, values, n):
-    """(n, ...) sums of values (M, ...) by index (M,): like np.add.at, as one sparse matrix
-    product (np.add.at on (M, 3, 16) blocks is ~10 x slower)."""
-    flat = values.reshape(len(values), int(np.prod(values.shape[1:])))
-    ones = np.ones(len(index))
-    summed = csr_matrix((ones, (index, np.arange(len(index)))), shape=(n, len(index))) @ flat
-    return np.asarray(summed).reshape((n,) + values.shape[1:])
+    """(n, ...) sums of values (M, ...) by index (M,): like np.add.at (IndexSums)."""
+    return IndexSums(index, n)(None, values)
 
 
 def segment_sum(values, bounds):
@@ -48,25 +114,9 @@ def segment_sum(values, bounds):
     many short segments of ray pairs."""
     m = len(values)
     flat = values.reshape(m, int(np.prod(values.shape[1:])))
-    rows = csr_matrix((np.ones(m), np.arange(m), np.asarray(bounds) - bounds[0]),
-                      shape=(len(bounds) - 1, m))
+    rows = _csr(np.ones(m), np.arange(m), np.asarray(bounds) - bounds[0],
+                (len(bounds) - 1, m))
     return np.asarray(rows @ flat).reshape((len(bounds) - 1,) + values.shape[1:])
-
-
-class PointSums:
-    """Weighted sums per point, sum over the observations i of point p of w_i x_i, as
-    sparse matrix products whose structure (observations sorted by point) is built once:
-    the products w_i x_i are never formed as an (N, ...) array."""
-
-    def __init__(self, obs_point, n_points):
-        self.order = np.argsort(obs_point, kind="stable")
-        self.indptr = np.searchsorted(obs_point[self.order], np.arange(n_points + 1))
-        self.shape = (n_points, len(obs_point))
-
-    def __call__(self, weights, values):
-        """(P, m): weights (N,), values (N, m)."""
-        rows = csr_matrix((weights[self.order], self.order, self.indptr), shape=self.shape)
-        return rows @ values
 
 
 def point_groups(obs_point, point_free):
@@ -106,48 +156,25 @@ def _batches(plan):
     return zip(cuts[:-1], cuts[1:])
 
 
-LOOP_SEGMENT = 32  # mean ray pairs per image pair from which one BLAS product per pair wins
-
-
-def _own_ranges(plan):
-    """(lo, contiguous) per image pair: a pair (a, a) holds only the rays (i, i) of image a
-    (an image sees a point once); where those are the contiguous observations lo .. lo + len
-    (every point of the image free), they need no gather."""
-    seg = plan.segments
-    lo = np.minimum.reduceat(plan.ray_i, seg[:-1])
-    hi = np.maximum.reduceat(plan.ray_i, seg[:-1])
-    own = (plan.pair_a == plan.pair_b) & (hi - lo + 1 == np.diff(seg))
-    return lo, own
-
-
 def _pair_sums_loop(plan, left, right, out):
     """pair_sums with one BLAS product per image pair; the own-image pairs straight from
     the observations, the others from their gathered ray pairs."""
-    seg, (q, r) = plan.segments, (left.shape[2], right.shape[2])
-    lo, own = _own_ranges(plan)
-    lengths = np.diff(seg)
-    rays = np.flatnonzero(np.repeat(~own, lengths))
-    li = left[plan.ray_i[rays]].reshape(-1, q)
-    rj = right[plan.ray_j[rays]].reshape(-1, r)
-    at = 3 * np.concatenate([[0], np.cumsum(np.where(own, 0, lengths))])
-    for n in range(plan.n_pairs):  # rows 3 t .. 3 t' of the gathered ray pairs
-        if own[n]:
-            i, e = lo[n], lo[n] + lengths[n]
-            out[n] = left[i:e].reshape(-1, q).T @ right[i:e].reshape(-1, r)
-        else:
-            out[n] = li[at[n]:at[n + 1]].T @ rj[at[n]:at[n + 1]]
+    loop, (q, r) = plan.loop, (left.shape[2], right.shape[2])
+    for n in np.flatnonzero(loop.same):
+        i = loop.own_rays(plan, n)
+        out[n] = left[i].reshape(-1, q).T @ right[i].reshape(-1, r)
+    li = np.take(left, loop.i, axis=0).reshape(-1, q)  # 3 rows per ray pair
+    rj = np.take(right, loop.j, axis=0).reshape(-1, r)
+    at = loop.at
+    for n in np.flatnonzero(~loop.same):
+        out[n] = li[at[n]:at[n + 1]].T @ rj[at[n]:at[n + 1]]
 
 
 def pair_sums(plan, left, right):
     """(n_pairs, q, r): for each image pair the sum over its ray pairs of left_i^T right_j,
-    left (N, 3, q) and right (N, 3, r) per observation.
-
-    Few images sharing many points each: one matrix product per image pair (BLAS, the loop
-    is short). Many images: batched small products and a segment sum (numpy's batched
-    matmul of 6 x 3 matrices is slower per product, but a Python loop over 500,000 pairs is
-    slower still)."""
+    left (N, 3, q) and right (N, 3, r) per observation: looped or batched (PairPlan.looped)."""
     out = np.empty((plan.n_pairs, left.shape[2], right.shape[2]))
-    if plan.n_pairs and plan.segments[-1] >= LOOP_SEGMENT * plan.n_pairs:
+    if plan.looped:
         _pair_sums_loop(plan, left, right, out)
         return out
     for p0, p1 in _batches(plan):
@@ -157,39 +184,41 @@ def pair_sums(plan, left, right):
     return out
 
 
-def pair_products(plan, blocks, x):
-    """(N, q, 3): for each observation i the sum over the rays j of its point of
-    B(a_i, a_j) x_j^T, x (N, 3, q), with blocks (n_pairs, q, q) the (a, b) blocks of a
+def ray_products(plan, x, blocks):
+    """(N, 3, q): for each observation i the sum over the rays j of its point of
+    x_j B(a_j, a_i), x (N, 3, q), with blocks (n_pairs, q, q) the (a, b) blocks of a
     symmetric matrix B (the (b, a) block is the transpose)."""
-    out = np.zeros((len(x), blocks.shape[1], 3))
-    if plan.n_pairs and plan.segments[-1] >= LOOP_SEGMENT * plan.n_pairs:
-        _pair_products_loop(plan, blocks, x, out)
+    out = np.zeros(x.shape)
+    if plan.looped:
+        _ray_products_loop(plan, x, blocks, out)
         return out
     for p0, p1 in _batches(plan):
         t0, t1 = plan.segments[p0], plan.segments[p1]
         i, j = plan.ray_i[t0:t1], plan.ray_j[t0:t1]
         b = blocks[np.repeat(np.arange(p0, p1), np.diff(plan.segments[p0:p1 + 1]))]
-        out += index_sum(i, b @ np.swapaxes(x[j], 1, 2), len(x))
+        out += index_sum(i, x[j] @ np.swapaxes(b, 1, 2), len(x))
         off = i != j
-        out += index_sum(j[off], np.swapaxes(b[off], 1, 2) @ np.swapaxes(x[i[off]], 1, 2),
-                         len(x))
+        out += index_sum(j[off], x[i[off]] @ b[off], len(x))
     return out
 
 
-def _pair_products_loop(plan, blocks, x, out):
-    """pair_products with few images: one BLAS product per image pair and direction into
-    one array of all ray pairs, summed per observation once (no (T, q, q) gather of the
-    blocks, which cost more than all the products)."""
-    q, seg = x.shape[2], plan.segments
-    off = plan.ray_i != plan.ray_j
-    for rows, cols, transpose in ((plan.ray_i, plan.ray_j, False),
-                                  (plan.ray_j[off], plan.ray_i[off], True)):
-        xs = x[cols].reshape(-1, q)  # 3 rows per ray pair
-        y = np.empty_like(xs)
-        at = 3 * np.concatenate([[0], np.cumsum(np.diff(seg) * (plan.pair_a != plan.pair_b)
-                                                if transpose else np.diff(seg))])
-        for n in range(plan.n_pairs):  # B x_j^T per ray is (x_j B^T)^T
-            if at[n + 1] > at[n]:
-                b = blocks[n] if transpose else blocks[n].T
-                np.matmul(xs[at[n]:at[n + 1]], b, out=y[at[n]:at[n + 1]])
-        out += np.swapaxes(index_sum(rows, y.reshape(-1, 3, q), len(x)), 1, 2)
+def _ray_products_loop(plan, x, blocks, out):
+    """ray_products with few images: for a pair of two images one BLAS product per
+    direction on its gathered rays, summed per observation once; for an image with itself
+    one product on its observations (no (T, q, q) gather of the blocks, which cost more
+    than all the products)."""
+    loop, q = plan.loop, x.shape[2]
+    for n in np.flatnonzero(loop.same):  # x_i B(a, a): B(a, a) is symmetric
+        i = loop.own_rays(plan, n)
+        out[i] += (x[i].reshape(-1, q) @ blocks[n]).reshape(-1, 3, q)
+    if not len(loop.i):
+        return
+    xi = np.take(x, loop.i, axis=0).reshape(-1, q)  # 3 rows per ray pair
+    xj = np.take(x, loop.j, axis=0).reshape(-1, q)
+    rows = np.empty((2 * len(xi), q))  # to observation i, then to observation j
+    to_i, to_j, at = rows[:len(xi)], rows[len(xi):], loop.at
+    for n in np.flatnonzero(~loop.same):
+        r = slice(at[n], at[n + 1])
+        np.matmul(xj[r], blocks[n].T, out=to_i[r])  # x_j B(b, a)
+        np.matmul(xi[r], blocks[n], out=to_j[r])    # x_i B(a, b)
+    out[:len(loop.sums.indptr) - 1] += loop.sums(None, rows.reshape(-1, 3, q))

@@ -13,7 +13,7 @@ from functools import cached_property
 import numpy as np
 
 from pipeline.adjust import flex, rigid
-from pipeline.adjust.pairs import PairPlan, PointSums, build_plan
+from pipeline.adjust.pairs import IndexSums, PairPlan, build_plan
 from pipeline.camera import PARAM_INDEX, PARAM_NAMES
 from pipeline.orient.geometry import rotation_from_vector
 
@@ -53,8 +53,8 @@ class Layout:
 
     @cached_property
     def point_sums(self):
-        """Weighted sums per point over its observations (pairs.PointSums), built once."""
-        return PointSums(self.obs_point, self.n_points)
+        """Weighted sums per point over its observations (pairs.IndexSums), built once."""
+        return IndexSums(self.obs_point, self.n_points)
 
     @property
     def n_images(self):

@@ -1,51 +1,12 @@
-"""Batched products of small matrices, as sums over the short contracted axis.
+"""Small dense algebra per item: closed-form inverses of the 3 x 3 point blocks.
 
-numpy's batched matmul spends ~150 ns per 2 x 3 or 3 x 6 product in per-matrix overhead;
-summing the 2 or 3 terms of the contraction as whole-array multiplications costs a few
-element operations each: 2-4 x faster for the (N, 2, .) Jacobians of a block.
+Batched products of the small per-observation matrices are numpy's matmul: with numpy 2 it
+is 2-3 x faster on the (N, 3, 2) x (N, 2, 6) and (N, 3, 3) x (N, 3, 6) products of a block
+than sums of whole-array products over the contracted axis (measured on the 60-image hall
+block), which earlier versions used.
 """
 
 import numpy as np
-
-CHUNK = 8192  # items per pass: the output and one product temporary stay in the cache
-
-
-def _contract(terms, shape):
-    """sum_k left_k * right_k over the pairs of (broadcasting) arrays `terms(s, e)` yields
-    for items s:e, into a new (n, ...) array of `shape`, CHUNK items at a time."""
-    out = np.empty(shape)
-    for s in range(0, shape[0], CHUNK):
-        e = min(s + CHUNK, shape[0])
-        part = out[s:e]
-        pairs = terms(s, e)
-        left, right = next(pairs)
-        np.multiply(left, right, out=part)
-        tmp = np.empty_like(part)
-        for left, right in pairs:
-            np.multiply(left, right, out=tmp)
-            part += tmp
-    return out
-
-
-def bmm(a, b):
-    """a (n, i, k) @ b (n, k, j) for a small k (2 or 3)."""
-    shape = (len(a), a.shape[1], b.shape[2])
-    return _contract(lambda s, e: ((a[s:e, :, k, None], b[s:e, None, k, :])
-                                   for k in range(a.shape[2])), shape)
-
-
-def tmm(a, b):
-    """a^T b per item: a (n, k, i), b (n, k, j) -> (n, i, j), for a small k."""
-    shape = (len(a), a.shape[2], b.shape[2])
-    return _contract(lambda s, e: ((a[s:e, k, :, None], b[s:e, k, None, :])
-                                   for k in range(a.shape[1])), shape)
-
-
-def tmv(a, v):
-    """a^T v per item: a (n, k, i), v (n, k) -> (n, i), for a small k."""
-    shape = (len(a), a.shape[2])
-    return _contract(lambda s, e: ((a[s:e, k, :], v[s:e, k, None])
-                                   for k in range(a.shape[1])), shape)
 
 
 def inverse_sym3(m):

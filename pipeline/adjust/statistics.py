@@ -13,8 +13,8 @@ import numpy as np
 
 from pipeline.adjust.datum import constraint_rhs, null_space, s_transform
 from pipeline.adjust.factor import equilibrated
-from pipeline.adjust.normal import matvec, scatter_points
-from pipeline.adjust.pairs import pair_products
+from pipeline.adjust.normal import scatter_points
+from pipeline.adjust.pairs import ray_products
 from pipeline.errors import ConvergenceError
 from pipeline.orient.geometry import similarity_transform
 
@@ -45,43 +45,41 @@ def _weak_parameters(layout, vector):
 
 
 def _point_blocks(layout, reduced, m):
-    """Q_pp diagonal blocks (P, 3, 3) and Q_rp blocks per observation (N, 6 + k, 3).
+    """Q_pp diagonal blocks (P, 3, 3) and Q_pr = Q_rp^T per observation (N, 3, 6 + k).
 
-    Q_rp(i) = -sum_j M(a_i, a_j) V_j^T over the rays j of observation i's point, with
-    V = N_pp^-1 N_pr; then Q_pp = N_pp^-1 - sum_i V_i Q_rp(i). The image-own columns need
-    the M blocks of image pairs (pairs.py); the shared ones are summed per point.
+    Q_pr(i) = -sum_j V_j M(a_j, a_i) over the rays j of observation i's point, with
+    V = N_pp^-1 N_pr; then Q_pp = N_pp^-1 - sum_i Q_pr(i) V_i^T. The image-own columns need
+    the M blocks of image pairs (pairs.ray_products); the shared ones are summed per point.
+    Every product with a block of M is one BLAS product per image or image pair.
     """
-    vo, vs, pt = reduced.vo, reduced.vs, layout.obs_point
+    vo, vs, pt, starts = reduced.vo, reduced.vs, layout.obs_point, layout.starts
     shared, own = layout.shared_local, layout.own_cols
-    plan = layout.plan
-    qrp = np.zeros((len(vo), len(shared), 3))
-    own_local = np.flatnonzero(~shared)
-    qrp_own = np.zeros((len(vo), len(own_local), 3))
+    plan, sc, ko = layout.plan, layout.shared_cols, vo.shape[2]
+    qpr_own = np.zeros((len(vo), 3, ko))
     if plan.n_pairs:
         m_pairs = m[own[plan.pair_a][:, :, None], own[plan.pair_b][:, None, :]]
-        qrp_own -= pair_products(plan, m_pairs, vo)
+        qpr_own -= ray_products(plan, vo, m_pairs)
     qpp = reduced.ninv.copy()
-    sc = layout.shared_cols
+    qpr = np.empty((len(vo), 3, len(shared)))
     if len(sc):
         m_os = m[own[:, :, None], sc]  # (n_images, ko, g)
-        per_obs = np.empty((len(vo), len(sc), 3))  # M(shared, own of a_j) V_j^T
-        for a in range(layout.n_images):  # per image: no (N, ko, g) gather of M
-            s, e = layout.starts[a], layout.starts[a + 1]
-            qrp_own[s:e] -= m_os[a] @ np.swapaxes(vs[pt[s:e]], 1, 2)
-            per_obs[s:e] = m_os[a].T @ np.swapaxes(vo[s:e], 1, 2)
-        q_shared = scatter_points(per_obs, layout)
-        q_shared += m[np.ix_(sc, sc)] @ np.swapaxes(vs, 1, 2)  # (P, g, 3)
-        qrp[:, shared] = -q_shared[pt]
-        qpp += vs @ q_shared
-    qrp[:, own_local] = qrp_own
-    qpp -= scatter_points(vo @ qrp_own, layout)
+        per_obs = np.empty((len(vo), 3, len(sc)))  # V_i M(own of a_i, shared)
+        for a in range(layout.n_images):  # per image: one product each, no gather of M
+            s, e = starts[a], starts[a + 1]
+            qpr_own[s:e] -= (vs[pt[s:e]].reshape(-1, len(sc)) @ m_os[a].T).reshape(-1, 3, ko)
+            per_obs[s:e] = (vo[s:e].reshape(-1, ko) @ m_os[a]).reshape(-1, 3, len(sc))
+        q_shared = scatter_points(per_obs, layout)  # (P, 3, g): -Q_pr of the shared columns
+        q_shared += (vs.reshape(-1, len(sc)) @ m[np.ix_(sc, sc)]).reshape(q_shared.shape)
+        qpr[:, :, shared] = -q_shared[pt]
+        qpp += q_shared @ np.swapaxes(vs, 1, 2)
+    qpr[:, :, ~shared] = qpr_own
+    qpp -= scatter_points(qpr_own @ np.swapaxes(vo, 1, 2), layout)
     qpp[~layout.point_free] = 0.0
-    return qpp, qrp
+    return qpp, qpr
 
 
-def _residual_cofactors(layout, lin, m, qrp, qpp):
-    """1 - diag(A Q A^T) per observation (N, 2): only the diagonal of each 2 x 2 block, as
-    row-by-row dot products (whole-array sums, not batched matmuls of tiny matrices)."""
+def _residual_cofactors(layout, lin, m, qpr, qpp):
+    """1 - diag(A Q A^T) per observation (N, 2): only the diagonal of each 2 x 2 block."""
     jr, jp = lin.jr, lin.jp
     diag = np.empty((len(jr), 2))
     for a in range(layout.n_images):  # J_a M_aa J_a^T: one matrix product per image
@@ -89,12 +87,11 @@ def _residual_cofactors(layout, lin, m, qrp, qpp):
         m_aa = m[np.ix_(layout.cols[a], layout.cols[a])]
         rows = jr[s:e].reshape(-1, jr.shape[2])
         diag[s:e] = np.einsum("ij,ij->i", rows @ m_aa, rows).reshape(-1, 2)
-    # 2 J_r Q_rp J_p^T + J_p Q_pp J_p^T, diagonal: (J_r Q_rp + J_p Q_pp / 2) . J_p, twice
-    u = matvec(np.swapaxes(qrp, 1, 2), jr[:, 0]), matvec(np.swapaxes(qrp, 1, 2), jr[:, 1])
-    qpp_obs = qpp[layout.obs_point]
-    for r in range(2):
-        half = 0.5 * matvec(qpp_obs, jp[:, r])
-        diag[:, r] += 2.0 * ((u[r] + half) * jp[:, r]).sum(1)
+    # 2 J_r Q_rp J_p^T + J_p Q_pp J_p^T, diagonal: (Q_pr J_r^T + Q_pp J_p^T / 2) . J_p^T, twice
+    jp_t = np.swapaxes(jp, 1, 2)  # (N, 3, 2)
+    u = qpr @ np.swapaxes(jr, 1, 2)
+    u += 0.5 * (qpp[layout.obs_point] @ jp_t)
+    diag += 2.0 * np.einsum("nkr,nkr->nr", u, jp_t)
     return 1.0 - diag
 
 
@@ -114,8 +111,8 @@ def covariance(layout, state, lin, normals):
         raise ConvergenceError(f"geometry too weak: {_weak_parameters(layout, vector)} cannot "
                                "be determined; fix parameters or add images or points")
     m = factor.inverse()
-    qpp, qrp = _point_blocks(layout, reduced, m)
-    qvv = _residual_cofactors(layout, lin, m, qrp, qpp)
+    qpp, qpr = _point_blocks(layout, reduced, m)
+    qvv = _residual_cofactors(layout, lin, m, qpr, qpp)
     if free:
         g_p = constraint_rhs(layout, h_p)
         y_r = factor.solve(reduced.reduce_rhs(np.zeros((layout.n_reduced, 7)), g_p))

@@ -40,13 +40,13 @@ def test_pair_sums_and_products_match_brute_force(monkeypatch, loop, all_free):
     blocks = np.array([sym[4 * a:4 * a + 4, 4 * b:4 * b + 4]
                        for a, b in zip(plan.pair_a, plan.pair_b)])
     x = rng.normal(size=(len(img), 3, 4))
-    want = np.zeros((len(img), 4, 3))
+    want = np.zeros((len(img), 3, 4))
     for i in range(len(img)):
         for j in range(len(img)):
             if pt[i] == pt[j] and free[pt[i]]:
                 a, b = img[i], img[j]
-                want[i] += sym[4 * a:4 * a + 4, 4 * b:4 * b + 4] @ x[j].T
-    np.testing.assert_allclose(pairs.pair_products(plan, blocks, x), want, atol=1e-12)
+                want[i] += x[j] @ sym[4 * b:4 * b + 4, 4 * a:4 * a + 4]
+    np.testing.assert_allclose(pairs.ray_products(plan, x, blocks), want, atol=1e-12)
 
 
 def test_segment_sum_and_point_sums_match_add_at():
@@ -62,4 +62,4 @@ def test_segment_sum_and_point_sums_match_add_at():
     weights, x = rng.normal(size=40), rng.normal(size=(40, 6))
     want = np.zeros((9, 6))
     np.add.at(want, index, weights[:, None] * x)
-    np.testing.assert_allclose(pairs.PointSums(index, 9)(weights, x), want, atol=1e-12)
+    np.testing.assert_allclose(pairs.IndexSums(index, 9)(weights, x), want, atol=1e-12)

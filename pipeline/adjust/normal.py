@@ -154,18 +154,21 @@ class Normals:
             self.nrr[np.ix_(cols[a], cols[a])] += block[:k, :k]
             self.br[cols[a]] += block[:k, k]
         own, shared = local_columns(layout)
-        # jp_i^T [jr_i | l_i | jp_i] per observation (N, 3, K + 4): N_pr, b_p and N_pp
-        # terms; summed per point (the image-own columns with them: one sparse product
-        # of the whole array is cheaper than gathering the other columns first).
-        prod = np.swapaxes(lin.jp, 1, 2) @ rows
-        sums = scatter_points(prod, layout)
-        npp = np.ascontiguousarray(sums[:, :, k + 1:])
+        # Per point, sum_i jp_i^T [jr_i(shared) | l_i | jp_i]: one matmul over the rows of
+        # each point's observations (pairs.IndexSums.products); per observation jp_i^T jr_i
+        # of the image's own columns.
+        sel = np.r_[np.arange(k)[shared], k:k + 4]
+        g = len(sel) - 4
+        if np.all(np.diff(sel) == 1):
+            sel = slice(sel[0], sel[-1] + 1)  # a view: no copy of the rows
+        sums = layout.point_sums.products(rows, slice(k + 1, k + 4), sel)
+        npp = np.ascontiguousarray(sums[:, :, g + 1:])
         npp[:, [0, 1, 2], [0, 1, 2]] += lin.prior_w**2
         npp[~layout.point_free] = np.eye(3)  # fixed points: placeholders, never used
         self.npp = npp
-        self.bp = sums[:, :, k] + lin.prior_w * lin.prior_lw
-        self.wo = np.ascontiguousarray(prod[:, :, own])
-        self.ws = np.ascontiguousarray(sums[:, :, shared])
+        self.bp = sums[:, :, g] + lin.prior_w * lin.prior_lw
+        self.wo = np.swapaxes(lin.jp, 1, 2) @ lin.jr[:, :, own]
+        self.ws = np.ascontiguousarray(sums[:, :, :g])
 
     def check_points_determined(self):
         """ConvergenceError for points whose rays are (nearly) parallel: a singular block."""

@@ -18,6 +18,7 @@ import numpy as np
 
 CHUNK = 1 << 19  # ray pairs per product batch: bounds the temporary memory (~100 MB)
 LOOP_SEGMENT = 32  # mean ray pairs per image pair from which one BLAS product per pair wins
+LOOP_PAIRS = 2000  # up to this many image pairs the loop wins anyway (~10 ms per pass)
 
 
 @dataclass(frozen=True)
@@ -34,10 +35,13 @@ class PairPlan:
 
     @property
     def looped(self):
-        """One BLAS product per image pair (few images sharing many points each), else
-        batched products and segment sums (many images: a Python loop over 500,000 pairs
-        is slower than numpy's batched matmul of 6 x 3 matrices)."""
-        return bool(self.n_pairs) and self.segments[-1] >= LOOP_SEGMENT * self.n_pairs
+        """One BLAS product per image pair (few images, or pairs sharing many points each),
+        else batched products and segment sums (many images: a Python loop over 500,000
+        pairs is slower than numpy's batched matmul of 6 x 3 matrices). A block of up to
+        ~60 images always loops, so it never imports scipy.sparse (see _csr): the first
+        stage's sample of the 60-image block has 8 ray pairs per image pair."""
+        return bool(self.n_pairs) and (self.segments[-1] >= LOOP_SEGMENT * self.n_pairs
+                                       or self.n_pairs <= LOOP_PAIRS)
 
     @cached_property
     def loop(self):

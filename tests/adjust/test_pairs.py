@@ -21,6 +21,7 @@ def test_pair_sums_and_products_match_brute_force(monkeypatch, loop, all_free):
     img, pt, free = random_block(rng)
     free |= all_free  # all free: the own-image pairs are contiguous observations
     monkeypatch.setattr(pairs, "LOOP_SEGMENT", 1 if loop else 10**9)
+    monkeypatch.setattr(pairs, "LOOP_PAIRS", 10**9 if loop else 0)
     monkeypatch.setattr(pairs, "CHUNK", 50)  # several batches, cut at image pairs
     plan = pairs.build_plan(img, pt, free, 7)
     left, right = rng.normal(size=(len(img), 3, 4)), rng.normal(size=(len(img), 3, 5))

@@ -69,33 +69,37 @@ def linearise(layout, state):
     N_rr, b_r from one product per image (Normals)."""
     n = len(layout.obs_image)
     est = layout.est_index
+    if np.array_equal(est, np.arange(len(est))):
+        est = slice(0, len(est))  # every parameter (the usual case): a view, no gather
     uv = np.empty((n, 2))
     valid = np.empty(n, bool)
     nb = 6 * len(layout.board_names)  # rigid boards' pose unknowns (pipeline/adjust/rigid.py)
     nf = 0 if layout.flex is None else 2 * len(layout.flex.names)  # flex (flex.py)
-    k = 6 + len(est) + nb
+    k = 6 + len(layout.estimated) + nb
     rows = np.empty((n, 2, k + nf + 4))
-    jr, jp = rows[:, :, :k + nf], rows[:, :, -3:]
     d_flex = flex.point_derivative(layout, state) if nf else None
     w = 1.0 / layout.sigma_px
+    fixed = ~layout.point_free[layout.obs_point]
+    residual = np.empty((n, 2))
     for s in range(0, n, LINEARISE_CHUNK):
         e = min(s + LINEARISE_CHUNK, n)
         a, p = layout.obs_image[s:e], layout.obs_point[s:e]
         uv[s:e], valid[s:e], d_params, d_ext, d_point = geometry.linearise(
             layout.model, layout.sensor, state.points[p], state.rotation[a], state.centre[a],
             state.params[a])
-        ws = w[s:e, :, None]
-        np.multiply(d_ext, ws, out=jr[s:e, :, :6])
-        np.multiply(d_params[:, :, est], ws, out=jr[s:e, :, 6:6 + len(est)])
+        np.subtract(layout.uv_px[s:e], uv[s:e], out=residual[s:e])
+        part = rows[s:e]  # unwhitened [jr | residual | jp], then one multiplication
+        part[:, :, :6] = d_ext
+        part[:, :, 6:k - nb] = d_params[:, :, est]
         if nb:
-            np.multiply(rigid.jacobian(layout, state, d_point, slice(s, e)), ws,
-                        out=jr[s:e, :, 6 + len(est):k])
+            part[:, :, k - nb:k] = rigid.jacobian(layout, state, d_point, slice(s, e))
         if nf:
-            np.multiply(flex.jacobian(layout, d_flex, d_point, slice(s, e)), ws,
-                        out=jr[s:e, :, k:])
-        np.multiply(d_point, ws * layout.point_free[p][:, None, None], out=jp[s:e])
-    residual = layout.uv_px - uv
-    np.multiply(residual, w, out=rows[:, :, -4])
+            part[:, :, k:k + nf] = flex.jacobian(layout, d_flex, d_point, slice(s, e))
+        part[:, :, -4] = residual[s:e]
+        part[:, :, -3:] = d_point
+        part *= w[s:e, :, None]
+        if fixed[s:e].any():
+            part[fixed[s:e], :, -3:] = 0.0  # a fixed point is no unknown
     prior_w = np.where(layout.weighted[:, None], 1.0 / layout.point_sigma_m, 0.0)
     prior_w = np.nan_to_num(prior_w)
     prior_lw = np.nan_to_num((layout.point_reference - state.points) * prior_w)
@@ -129,6 +133,15 @@ def local_columns(layout):
     return tuple(out)
 
 
+def point_columns(layout, k):
+    """(columns, g) of the rows [jr | lw | jp] (k columns of jr) that are summed per point:
+    the g shared columns of jr, lw and jp; a slice where contiguous (a view of the rows)."""
+    sel = np.r_[np.arange(k)[layout.shared_local], k:k + 4]
+    if np.all(np.diff(sel) == 1):
+        return slice(sel[0], sel[-1] + 1), len(sel) - 4
+    return sel, len(sel) - 4
+
+
 def _image_rows(layout, values, a):
     """values (N, m, ...) of image a's observations as a (n_a m, ...) matrix (a view)."""
     s, e = layout.starts[a], layout.starts[a + 1]
@@ -153,14 +166,11 @@ class Normals:
             block = r.T @ r
             self.nrr[np.ix_(cols[a], cols[a])] += block[:k, :k]
             self.br[cols[a]] += block[:k, k]
-        own, shared = local_columns(layout)
+        own, _ = local_columns(layout)
         # Per point, sum_i jp_i^T [jr_i(shared) | l_i | jp_i]: one matmul over the rows of
         # each point's observations (pairs.IndexSums.products); per observation jp_i^T jr_i
         # of the image's own columns.
-        sel = np.r_[np.arange(k)[shared], k:k + 4]
-        g = len(sel) - 4
-        if np.all(np.diff(sel) == 1):
-            sel = slice(sel[0], sel[-1] + 1)  # a view: no copy of the rows
+        sel, g = point_columns(layout, k)
         sums = layout.point_sums.products(rows, slice(k + 1, k + 4), sel)
         npp = np.ascontiguousarray(sums[:, :, g + 1:])
         npp[:, [0, 1, 2], [0, 1, 2]] += lin.prior_w**2

@@ -13,7 +13,7 @@ import numpy as np
 
 from pipeline.adjust.datum import constraint_rhs, null_space, s_transform
 from pipeline.adjust.factor import equilibrated
-from pipeline.adjust.normal import scatter_points
+from pipeline.adjust.normal import local_columns, point_columns, scatter_points
 from pipeline.adjust.pairs import ray_products
 from pipeline.errors import ConvergenceError
 from pipeline.orient.geometry import similarity_transform
@@ -45,53 +45,67 @@ def _weak_parameters(layout, vector):
 
 
 def _point_blocks(layout, reduced, m):
-    """Q_pp diagonal blocks (P, 3, 3) and Q_pr = Q_rp^T per observation (N, 3, 6 + k).
+    """Q_pp diagonal blocks (P, 3, 3), and Q_pr = Q_rp^T: per observation for the image's
+    own columns (N, 3, ko), per point for the shared ones (P, 3, g), or None.
 
     Q_pr(i) = -sum_j V_j M(a_j, a_i) over the rays j of observation i's point, with
     V = N_pp^-1 N_pr; then Q_pp = N_pp^-1 - sum_i Q_pr(i) V_i^T. The image-own columns need
-    the M blocks of image pairs (pairs.ray_products); the shared ones are summed per point.
-    Every product with a block of M is one BLAS product per image or image pair.
+    the M blocks of image pairs (pairs.ray_products); the shared ones are the same for every
+    observation of a point. Every product with a block of M is one BLAS product per image or
+    image pair.
     """
     vo, vs, pt, starts = reduced.vo, reduced.vs, layout.obs_point, layout.starts
-    shared, own = layout.shared_local, layout.own_cols
-    plan, sc, ko = layout.plan, layout.shared_cols, vo.shape[2]
-    qpr_own = np.zeros((len(vo), 3, ko))
+    own, plan, sc, ko = layout.own_cols, layout.plan, layout.shared_cols, vo.shape[2]
     if plan.n_pairs:
         m_pairs = m[own[plan.pair_a][:, :, None], own[plan.pair_b][:, None, :]]
-        qpr_own -= ray_products(plan, vo, m_pairs)
+        qpr_own = ray_products(plan, vo, m_pairs)
+        np.negative(qpr_own, out=qpr_own)
+    else:
+        qpr_own = np.zeros(vo.shape)
     qpp = reduced.ninv.copy()
-    qpr = np.empty((len(vo), 3, len(shared)))
+    qpr_shared = None
     if len(sc):
         m_os = m[own[:, :, None], sc]  # (n_images, ko, g)
         per_obs = np.empty((len(vo), 3, len(sc)))  # V_i M(own of a_i, shared)
         for a in range(layout.n_images):  # per image: one product each, no gather of M
             s, e = starts[a], starts[a + 1]
-            qpr_own[s:e] -= (vs[pt[s:e]].reshape(-1, len(sc)) @ m_os[a].T).reshape(-1, 3, ko)
+            vs_a = np.take(vs, pt[s:e], axis=0).reshape(-1, len(sc))
+            qpr_own[s:e] -= (vs_a @ m_os[a].T).reshape(-1, 3, ko)
             per_obs[s:e] = (vo[s:e].reshape(-1, ko) @ m_os[a]).reshape(-1, 3, len(sc))
-        q_shared = scatter_points(per_obs, layout)  # (P, 3, g): -Q_pr of the shared columns
+        q_shared = scatter_points(per_obs, layout)
+        del per_obs
         q_shared += (vs.reshape(-1, len(sc)) @ m[np.ix_(sc, sc)]).reshape(q_shared.shape)
-        qpr[:, :, shared] = -q_shared[pt]
         qpp += q_shared @ np.swapaxes(vs, 1, 2)
-    qpr[:, :, ~shared] = qpr_own
+        qpr_shared = np.negative(q_shared, out=q_shared)
     qpp -= scatter_points(qpr_own @ np.swapaxes(vo, 1, 2), layout)
     qpp[~layout.point_free] = 0.0
-    return qpp, qpr
+    return qpp, qpr_own, qpr_shared
 
 
-def _residual_cofactors(layout, lin, m, qpr, qpp):
-    """1 - diag(A Q A^T) per observation (N, 2): only the diagonal of each 2 x 2 block."""
-    jr, jp = lin.jr, lin.jp
-    diag = np.empty((len(jr), 2))
-    for a in range(layout.n_images):  # J_a M_aa J_a^T: one matrix product per image
-        s, e = layout.starts[a], layout.starts[a + 1]
-        m_aa = m[np.ix_(layout.cols[a], layout.cols[a])]
-        rows = jr[s:e].reshape(-1, jr.shape[2])
-        diag[s:e] = np.einsum("ij,ij->i", rows @ m_aa, rows).reshape(-1, 2)
-    # 2 J_r Q_rp J_p^T + J_p Q_pp J_p^T, diagonal: (Q_pr J_r^T + Q_pp J_p^T / 2) . J_p^T, twice
-    jp_t = np.swapaxes(jp, 1, 2)  # (N, 3, 2)
-    u = qpr @ np.swapaxes(jr, 1, 2)
-    u += 0.5 * (qpp[layout.obs_point] @ jp_t)
-    diag += 2.0 * np.einsum("nkr,nkr->nr", u, jp_t)
+def _residual_cofactors(layout, lin, m, qpr_own, qpr_shared, qpp):
+    """1 - diag(A Q A^T) per observation (N, 2): only the diagonal of each 2 x 2 block,
+    image by image (its temporaries stay in the cache; no (N, 3, 6 + k) Q_pr)."""
+    rows, pt, starts = lin.rows, layout.obs_point, layout.starts
+    k = rows.shape[2] - 4
+    own, _ = local_columns(layout)
+    sel, g = point_columns(layout, k)
+    # Per point, [Q_pr(shared) | 0 | Q_pp / 2] against the rows' [jr(shared) | lw | jp]:
+    # 2 J_r Q_rp J_p^T + J_p Q_pp J_p^T, diagonal, is (Q_pr J_r^T + Q_pp J_p^T / 2) . J_p^T, twice
+    per_point = np.zeros((layout.n_points, 3, g + 4))
+    if g:
+        per_point[:, :, :g] = qpr_shared
+    per_point[:, :, g + 1:] = 0.5 * qpp
+    diag = np.empty((len(rows), 2))
+    for a in range(layout.n_images):
+        s, e = starts[a], starts[a + 1]
+        r = rows[s:e]
+        flat = r.reshape(-1, k + 4)[:, :k]
+        m_aa = m[np.ix_(layout.cols[a], layout.cols[a])]  # J_a M_aa J_a^T
+        d = np.einsum("ij,ij->i", flat @ m_aa, flat).reshape(-1, 2)
+        u = qpr_own[s:e] @ np.swapaxes(r[:, :, own], 1, 2)
+        u += np.take(per_point, pt[s:e], axis=0) @ np.swapaxes(r[:, :, sel], 1, 2)
+        d += 2.0 * np.einsum("nkr,nrk->nr", u, r[:, :, k + 1:])
+        diag[s:e] = d
     return 1.0 - diag
 
 
@@ -111,8 +125,8 @@ def covariance(layout, state, lin, normals):
         raise ConvergenceError(f"geometry too weak: {_weak_parameters(layout, vector)} cannot "
                                "be determined; fix parameters or add images or points")
     m = factor.inverse()
-    qpp, qpr = _point_blocks(layout, reduced, m)
-    qvv = _residual_cofactors(layout, lin, m, qpr, qpp)
+    qpp, qpr_own, qpr_shared = _point_blocks(layout, reduced, m)
+    qvv = _residual_cofactors(layout, lin, m, qpr_own, qpr_shared, qpp)
     if free:
         g_p = constraint_rhs(layout, h_p)
         y_r = factor.solve(reduced.reduce_rhs(np.zeros((layout.n_reduced, 7)), g_p))

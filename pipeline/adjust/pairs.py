@@ -8,7 +8,8 @@ sort; it replaces a loop over image pairs whose count grows with images^2.
 
 The local columns of an image (6 exterior + k camera unknowns) are split into the image's own
 columns (exterior, per-image camera parameters) and the columns shared by every image (a
-common camera): only the own ones need pair blocks; the shared ones are summed per point.
+common camera): only the own ones need pair blocks; the shared ones are summed per point
+(IndexSums, numpy; scipy.sparse only for the segment sums of blocks of many images, see _csr).
 """
 
 from dataclasses import dataclass

@@ -3,8 +3,9 @@ normalised residuals, correlations, check-point comparison.
 
 Only what is needed is formed: the reduced block M = S^-1 (exterior + camera), the 3 x 3
 diagonal blocks of the points, and the 2 x 2 diagonal blocks of the residual cofactor matrix
-Qvv = P^-1 - A Q A^T, per observation, from M, the point blocks and the per-observation
-coupling blocks Q_rp, summed per image pair like the Schur complement.
+Qvv = P^-1 - A Q A^T, per observation, from M, the point blocks and the coupling blocks Q_rp
+(per observation for the image's own columns, summed per image pair like the Schur
+complement; per point for the shared ones).
 """
 
 from dataclasses import dataclass

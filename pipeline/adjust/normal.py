@@ -142,6 +142,16 @@ def point_columns(layout, k):
     return sel, len(sel) - 4
 
 
+PER_IMAGE = 512  # mean observations per image from which one product per image wins
+
+
+def per_image(layout):
+    """Products with the blocks of one image as one BLAS product per image (many observations
+    per image), else per observation and summed (the loop's ~40 us per image outweigh the
+    ~50 ns per observation it saves below ~500 observations per image)."""
+    return len(layout.obs_image) >= PER_IMAGE * max(layout.n_images, 1)
+
+
 def _image_rows(layout, values, a):
     """values (N, m, ...) of image a's observations as a (n_a m, ...) matrix (a view)."""
     s, e = layout.starts[a], layout.starts[a + 1]
@@ -246,11 +256,16 @@ class Reduced:
         """b_r - N_rp N_pp^-1 b_p for (n_r, ...) and (P, 3, ...) right-hand sides."""
         layout = self.normals.layout
         out = b_r.copy()
-        own = layout.own_cols
-        for a in range(layout.n_images):  # one product per image
-            pts = layout.obs_point[layout.starts[a]:layout.starts[a + 1]]
-            bp_a = np.take(b_p, pts, axis=0).reshape((-1,) + b_p.shape[2:])
-            out[own[a]] -= _image_rows(layout, self.vo, a).T @ bp_a
+        own, starts = layout.own_cols, layout.starts
+        if per_image(layout):
+            for a in range(layout.n_images):  # one product per image
+                pts = layout.obs_point[starts[a]:starts[a + 1]]
+                bp_a = np.take(b_p, pts, axis=0).reshape((-1,) + b_p.shape[2:])
+                out[own[a]] -= _image_rows(layout, self.vo, a).T @ bp_a
+        else:  # per observation, summed per image
+            vb = matvec(np.swapaxes(self.vo, 1, 2), np.take(b_p, layout.obs_point, axis=0))
+            seen = starts[:-1] < starts[1:]  # reduceat gives an empty segment its next item
+            out[own[seen]] -= np.add.reduceat(vb, starts[:-1][seen], axis=0)
         sc = layout.shared_cols
         if len(sc):
             flat = b_p.reshape((-1,) + b_p.shape[2:])
@@ -262,11 +277,14 @@ class Reduced:
         layout = self.normals.layout
         normals = self.normals
         own, extra = layout.own_cols, x_r.shape[1:]
-        wx = np.empty((len(layout.obs_point), 3) + extra)
-        for a in range(layout.n_images):  # N_pr x_r of the own columns: one product per image
-            s, e = layout.starts[a], layout.starts[a + 1]
-            wx[s:e] = (_image_rows(layout, normals.wo, a) @ x_r[own[a]]).reshape(
-                (-1, 3) + extra)
+        if per_image(layout):
+            wx = np.empty((len(layout.obs_point), 3) + extra)
+            for a in range(layout.n_images):  # N_pr x_r, own columns: one product per image
+                s, e = layout.starts[a], layout.starts[a + 1]
+                wx[s:e] = (_image_rows(layout, normals.wo, a) @ x_r[own[a]]).reshape(
+                    (-1, 3) + extra)
+        else:
+            wx = matvec(normals.wo, np.take(x_r[own], layout.obs_image, axis=0))
         wx = scatter_points(wx, layout)
         sc = layout.shared_cols
         if len(sc):

@@ -6,6 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from pipeline.adjust import normal
 from pipeline.adjust.datum import null_space
 from pipeline.adjust.normal import Normals, linearise
 from pipeline.adjust.prepare import prepare
@@ -34,9 +35,12 @@ def dense_jacobian(layout, lin):
     return jac[:, free], free
 
 
+@pytest.mark.parametrize("per_image", [True, False])
 @pytest.mark.parametrize("datum, interior", [("free", "common"), ("control", "common"),
                                              ("free", "per_image_io"), ("control", "per_image")])
-def test_cofactors_match_dense_inverse(datum, interior):
+def test_cofactors_match_dense_inverse(monkeypatch, datum, interior, per_image):
+    # both ways of the products with an image's blocks (normal.per_image)
+    monkeypatch.setattr(normal, "PER_IMAGE", 0 if per_image else 10**9)
     block = room_block(np.random.default_rng(4), n_points=40, noise_px=0.1, n_images=4)
     ref = block.reference
     sigma = ref.sigma_m.copy()

@@ -56,8 +56,9 @@ class LoopRays:
     same: (n_pairs,) the pair is an image with itself, whose rays are (i, i) (an image sees
     a point once); `own_range` (lo, lo + length) where those are contiguous observations (every
     point of the image free) and need no gather; `i`, `j` the rays of the pairs of two images,
-    `at` (n_pairs + 1,) their first row (3 per ray) in the gathered arrays; `sums` the sums
-    over the observations of rows gathered at [i, j]."""
+    `at` (n_pairs + 1,) their first row (3 per ray) in the gathered arrays (`between`: the
+    pairs of two images with their rows); `sums` the sums over the observations of rows
+    gathered at [i, j]."""
 
     def __init__(self, plan):
         seg = plan.segments
@@ -71,6 +72,10 @@ class LoopRays:
         self.at = 3 * np.concatenate([[0], np.cumsum(np.where(self.same, 0, self.lengths))])
         n_obs = max(int(plan.ray_i.max(initial=-1)), int(plan.ray_j.max(initial=-1))) + 1
         self.sums = IndexSums(np.concatenate([self.i, self.j]), n_obs)
+        # (pair, rows) of the pairs of two images as Python ints and slices: the loops over
+        # them run ~10 % faster than with numpy scalars
+        self.between = [(int(n), slice(int(self.at[n]), int(self.at[n + 1])))
+                        for n in np.flatnonzero(~self.same)]
 
     def own_rays(self, plan, n):
         """Observations of the image pair n = (a, a): a slice where contiguous."""
@@ -222,9 +227,8 @@ def _pair_sums_loop(plan, left, right, out):
         out[n] = left[i].reshape(-1, q).T @ right[i].reshape(-1, r)
     li = np.take(left, loop.i, axis=0).reshape(-1, q)  # 3 rows per ray pair
     rj = np.take(right, loop.j, axis=0).reshape(-1, r)
-    at = loop.at
-    for n in np.flatnonzero(~loop.same):
-        out[n] = li[at[n]:at[n + 1]].T @ rj[at[n]:at[n + 1]]
+    for n, rows in loop.between:
+        out[n] = li[rows].T @ rj[rows]
 
 
 def pair_sums(plan, left, right):
@@ -273,9 +277,8 @@ def _ray_products_loop(plan, x, blocks, out):
     xi = np.take(x, loop.i, axis=0).reshape(-1, q)  # 3 rows per ray pair
     xj = np.take(x, loop.j, axis=0).reshape(-1, q)
     rows = np.empty((2 * len(xi), q))  # to observation i, then to observation j
-    to_i, to_j, at = rows[:len(xi)], rows[len(xi):], loop.at
-    for n in np.flatnonzero(~loop.same):
-        r = slice(at[n], at[n + 1])
+    to_i, to_j = rows[:len(xi)], rows[len(xi):]
+    for n, r in loop.between:
         np.matmul(xj[r], blocks[n].T, out=to_i[r])  # x_j B(b, a)
         np.matmul(xi[r], blocks[n], out=to_j[r])    # x_i B(a, b)
     out[:loop.sums.n] += loop.sums(None, rows.reshape(-1, 3, q))

@@ -84,6 +84,16 @@ class LoopRays:
         return plan.ray_i[plan.segments[n]:plan.segments[n + 1]]
 
 
+def stable_argsort(key, bound):
+    """np.argsort(key, kind="stable") of non-negative int keys below `bound`: with the
+    position appended to each key (unique keys), numpy's quicksort gives the same order
+    2.5 x faster than its stable sort of int64 (272,000 keys: 10 instead of 26 ms)."""
+    key = np.asarray(key, dtype=np.int64)
+    if bound * max(len(key), 1) >= 2**62:
+        return np.argsort(key, kind="stable")
+    return np.argsort(key * len(key) + np.arange(len(key)))
+
+
 def _csr(data, shape):
     """scipy.sparse.csr_matrix(data, shape), imported only here: for the batched products of
     blocks of many images (its import costs ~0.15 s of CPU, more than all the sums of a
@@ -109,14 +119,8 @@ class IndexSums:
         index = np.asarray(index)
         counts = np.bincount(index, minlength=n)
         self.index, self.n = index, n
-        key = counts[index] * np.int64(n + 1) + index
-        if (int(counts.max(initial=0)) + 1) * (n + 1) * max(len(index), 1) < 2**62:
-            # unique keys (the item's position last): numpy's quicksort, 2.5 x faster than
-            # its stable sort of int64, gives the same order
-            key = key * len(index) + np.arange(len(index))
-            self.order = np.argsort(key)
-        else:
-            self.order = np.argsort(key, kind="stable")
+        self.order = stable_argsort(counts[index] * np.int64(n + 1) + index,
+                                    (int(counts.max(initial=0)) + 1) * (n + 1))
         self.groups = []  # (c, first sorted item, targets) per count c
         first = 0
         for c in np.unique(counts[counts > 0]):
@@ -185,7 +189,7 @@ def point_groups(obs_point, point_free):
     """[(points (P_m,), observations (P_m, m))] of the free points with m rays, for each m.
     Within a point, observations keep their order (by image)."""
     free = np.flatnonzero(point_free[obs_point])
-    order = free[np.argsort(obs_point[free], kind="stable")]
+    order = free[stable_argsort(obs_point[free], len(point_free))]
     points, starts, counts = np.unique(obs_point[order], return_index=True, return_counts=True)
     groups = []
     for m in np.unique(counts):
@@ -204,7 +208,7 @@ def build_plan(obs_image, obs_point, point_free, n_images):
     ray_i = np.concatenate(firsts) if firsts else np.zeros(0, np.int64)
     ray_j = np.concatenate(seconds) if seconds else np.zeros(0, np.int64)
     key = obs_image[ray_i].astype(np.int64) * n_images + obs_image[ray_j]
-    order = np.argsort(key, kind="stable")
+    order = stable_argsort(key, n_images * n_images)
     ray_i, ray_j, key = ray_i[order], ray_j[order], key[order]
     first = np.flatnonzero(np.r_[True, key[1:] != key[:-1]]) if len(key) else np.zeros(0, int)
     return PairPlan(ray_i, ray_j, np.append(first, len(key)), key[first] // n_images,

@@ -64,3 +64,12 @@ def test_segment_sum_and_point_sums_match_add_at():
     want = np.zeros((9, 6))
     np.add.at(want, index, weights[:, None] * x)
     np.testing.assert_allclose(pairs.IndexSums(index, 9)(weights, x), want, atol=1e-12)
+
+
+def test_stable_argsort_is_numpys_stable_order():
+    rng = np.random.default_rng(3)
+    key = rng.integers(0, 50, 1000)  # many ties: their order is the items' order
+    np.testing.assert_array_equal(pairs.stable_argsort(key, 50),
+                                  np.argsort(key, kind="stable"))
+    np.testing.assert_array_equal(pairs.stable_argsort(key, 2**62),  # too large to append
+                                  np.argsort(key, kind="stable"))

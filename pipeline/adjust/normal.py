@@ -178,7 +178,7 @@ class Normals:
             self.br[cols[a]] += block[:k, k]
         own, _ = local_columns(layout)
         # Per point, sum_i jp_i^T [jr_i(shared) | l_i | jp_i]: one matmul over the rows of
-        # each point's observations (pairs.IndexSums.products); per observation jp_i^T jr_i
+        # each point's observations (sums.IndexSums.products); per observation jp_i^T jr_i
         # of the image's own columns.
         sel, g = point_columns(layout, k)
         sums = layout.point_sums.products(rows, slice(k + 1, k + 4), sel)

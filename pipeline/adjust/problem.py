@@ -13,7 +13,8 @@ from functools import cached_property
 import numpy as np
 
 from pipeline.adjust import flex, rigid
-from pipeline.adjust.pairs import IndexSums, PairPlan, build_plan
+from pipeline.adjust.pairs import PairPlan, build_plan
+from pipeline.adjust.sums import IndexSums
 from pipeline.camera import PARAM_INDEX, PARAM_NAMES
 from pipeline.orient.geometry import rotation_from_vector
 
@@ -53,7 +54,7 @@ class Layout:
 
     @cached_property
     def point_sums(self):
-        """Weighted sums per point over its observations (pairs.IndexSums), built once."""
+        """Weighted sums per point over its observations (sums.IndexSums), built once."""
         return IndexSums(self.obs_point, self.n_points)
 
     @property

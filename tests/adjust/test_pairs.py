@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pipeline.adjust import pairs
+from pipeline.adjust import pairs, sums
 
 
 def random_block(rng, n_images=7, n_points=60):
@@ -55,21 +55,21 @@ def test_segment_sum_and_point_sums_match_add_at():
     values = rng.normal(size=(40, 3, 2))
     bounds = np.array([0, 5, 5, 17, 40])  # one empty segment
     want = np.stack([values[a:b].sum(0) for a, b in zip(bounds[:-1], bounds[1:])])
-    np.testing.assert_allclose(pairs.segment_sum(values, bounds), want, atol=1e-12)
-    np.testing.assert_allclose(pairs.segment_sum(values[5:17], bounds[1:3]), want[1:2],
+    np.testing.assert_allclose(sums.segment_sum(values, bounds), want, atol=1e-12)
+    np.testing.assert_allclose(sums.segment_sum(values[5:17], bounds[1:3]), want[1:2],
                                atol=1e-12)  # bounds need not start at 0
     index = rng.integers(0, 9, 40)
     index[index == 4] = 5  # a point without observations sums to 0
     weights, x = rng.normal(size=40), rng.normal(size=(40, 6))
     want = np.zeros((9, 6))
     np.add.at(want, index, weights[:, None] * x)
-    np.testing.assert_allclose(pairs.IndexSums(index, 9)(weights, x), want, atol=1e-12)
+    np.testing.assert_allclose(sums.IndexSums(index, 9)(weights, x), want, atol=1e-12)
 
 
 def test_stable_argsort_is_numpys_stable_order():
     rng = np.random.default_rng(3)
     key = rng.integers(0, 50, 1000)  # many ties: their order is the items' order
-    np.testing.assert_array_equal(pairs.stable_argsort(key, 50),
+    np.testing.assert_array_equal(sums.stable_argsort(key, 50),
                                   np.argsort(key, kind="stable"))
-    np.testing.assert_array_equal(pairs.stable_argsort(key, 2**62),  # too large to append
+    np.testing.assert_array_equal(sums.stable_argsort(key, 2**62),  # too large to append
                                   np.argsort(key, kind="stable"))

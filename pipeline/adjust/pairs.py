@@ -59,8 +59,8 @@ class LoopRays:
     a point once); `own_range` (lo, lo + length) where those are contiguous observations (every
     point of the image free) and need no gather; `i`, `j` the rays of the pairs of two images,
     `at` (n_pairs + 1,) their first row (3 per ray) in the gathered arrays (`between`: the
-    pairs of two images with their rows); `sums` the sums over the observations of rows
-    gathered at [i, j]."""
+    pairs of two images with their rows); `sums_i`, `sums_j` the sums over the observations
+    of rows per ray pair at i, at j."""
 
     def __init__(self, plan):
         seg = plan.segments
@@ -73,7 +73,7 @@ class LoopRays:
         self.i, self.j = plan.ray_i[rays], plan.ray_j[rays]
         self.at = 3 * np.concatenate([[0], np.cumsum(np.where(self.same, 0, self.lengths))])
         n_obs = max(int(plan.ray_i.max(initial=-1)), int(plan.ray_j.max(initial=-1))) + 1
-        self.sums = IndexSums(np.concatenate([self.i, self.j]), n_obs)
+        self.sums_i, self.sums_j = IndexSums(self.i, n_obs), IndexSums(self.j, n_obs)
         # (pair, rows) of the pairs of two images as Python ints and slices: the loops over
         # them run ~10 % faster than with numpy scalars
         self.between = [(int(n), slice(int(self.at[n]), int(self.at[n + 1])))
@@ -179,11 +179,10 @@ def _ray_products_loop(plan, x, blocks, out):
         out[i] += (x[i].reshape(-1, q) @ blocks[n]).reshape(-1, 3, q)
     if not len(loop.i):
         return
-    xi = np.take(x, loop.i, axis=0).reshape(-1, q)  # 3 rows per ray pair
-    xj = np.take(x, loop.j, axis=0).reshape(-1, q)
-    rows = np.empty((2 * len(xi), q))  # to observation i, then to observation j
-    to_i, to_j = rows[:len(xi)], rows[len(xi):]
-    for n, r in loop.between:
-        np.matmul(xj[r], blocks[n].T, out=to_i[r])  # x_j B(b, a)
-        np.matmul(xi[r], blocks[n], out=to_j[r])    # x_i B(a, b)
-    out[:loop.sums.n] += loop.sums(None, rows.reshape(-1, 3, q))
+    # One direction at a time: two (T, 3, q) arrays at once, not four (250 images: 0.2 GB)
+    for source, sums, transpose in ((loop.j, loop.sums_i, True), (loop.i, loop.sums_j, False)):
+        xs = np.take(x, source, axis=0).reshape(-1, q)  # 3 rows per ray pair
+        to = np.empty_like(xs)
+        for n, r in loop.between:  # to i: x_j B(b, a); to j: x_i B(a, b)
+            np.matmul(xs[r], blocks[n].T if transpose else blocks[n], out=to[r])
+        out[:sums.n] += sums(None, to.reshape(-1, 3, q))

@@ -15,6 +15,7 @@ much of the object, nearly all do); it is solved in factor.py.
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -49,9 +50,10 @@ class Linearisation:
         """(N, 2, 3) whitened Jacobian of the point (0 for fixed points)."""
         return self.rows[:, :, -3:]
 
-    @property
+    @cached_property
     def cost(self):
-        """vTPv: weighted squared residuals of image and control-point observations."""
+        """vTPv: weighted squared residuals of image and control-point observations (once
+        per linearisation: the solver asks for it several times per trial)."""
         if not self.valid.all():
             return np.inf
         return float((self.lw**2).sum() + (self.prior_lw**2).sum())

@@ -28,7 +28,14 @@ from pipeline.camera import (
     rad_to_gon,
 )
 from pipeline.orient.geometry import rotation_from_vector
-from pipeline.results import Estimate, PointTable, ResidualTable, Results, Sensor
+from pipeline.results import (
+    Estimate,
+    PointOffsets,
+    PointTable,
+    ResidualTable,
+    Results,
+    Sensor,
+)
 
 
 def _angle_jacobian(rotation, eps=1e-6):
@@ -201,12 +208,11 @@ class AdjustmentResult:
             return None
         diff_mm = diff * 1000.0
         rms = np.sqrt((diff_mm**2).mean(0))
-        ids = [layout.point_ids[p] for p in np.flatnonzero(check)]
+        ids = list(map(layout.point_ids.__getitem__, np.flatnonzero(check).tolist()))
         return {"n": len(ids), "rms_mm": dict(zip("XYZ", map(float, rms))),
                 "transform": "similarity" if free else "none",
                 "fitted_on": int(fit.sum()) if free else 0,
-                "points": {pid: {"dX": d[0], "dY": d[1], "dZ": d[2]}
-                           for pid, d in zip(ids, diff_mm.tolist())}}
+                "points": PointOffsets(ids, diff_mm)}
 
     def _max_incidence_deg(self):
         """The widest ray of any used observation: the calibrated field (for exports)."""
@@ -217,8 +223,8 @@ class AdjustmentResult:
 
     def _residual_table(self):
         layout, order = self.layout, self._input_order
-        return ResidualTable(tuple(layout.images[a] for a in layout.obs_image[order]),
-                             tuple(layout.point_ids[p] for p in layout.obs_point[order]),
+        return ResidualTable(layout.images, layout.obs_image[order],
+                             layout.point_ids, layout.obs_point[order],
                              layout.uv_px[order], self.lin.residual_px[order])
 
     def results(self):

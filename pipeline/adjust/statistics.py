@@ -3,8 +3,9 @@ normalised residuals, correlations, check-point comparison.
 
 Only what is needed is formed: the reduced block M = S^-1 (exterior + camera), the 3 x 3
 diagonal blocks of the points, and the 2 x 2 diagonal blocks of the residual cofactor matrix
-Qvv = P^-1 - A Q A^T, per observation, from M, the point blocks and the per-observation
-coupling blocks Q_rp, summed per image pair like the Schur complement.
+Qvv = P^-1 - A Q A^T, per observation, from M, the point blocks and the coupling blocks Q_rp
+(per observation for the image's own columns, summed per image pair like the Schur
+complement; per point for the shared ones).
 """
 
 from dataclasses import dataclass
@@ -13,8 +14,8 @@ import numpy as np
 
 from pipeline.adjust.datum import constraint_rhs, null_space, s_transform
 from pipeline.adjust.factor import equilibrated
-from pipeline.adjust.normal import matvec, scatter_points
-from pipeline.adjust.pairs import pair_products
+from pipeline.adjust.normal import local_columns, point_columns, scatter_points
+from pipeline.adjust.pairs import ray_products
 from pipeline.errors import ConvergenceError
 from pipeline.orient.geometry import similarity_transform
 
@@ -45,56 +46,67 @@ def _weak_parameters(layout, vector):
 
 
 def _point_blocks(layout, reduced, m):
-    """Q_pp diagonal blocks (P, 3, 3) and Q_rp blocks per observation (N, 6 + k, 3).
+    """Q_pp diagonal blocks (P, 3, 3), and Q_pr = Q_rp^T: per observation for the image's
+    own columns (N, 3, ko), per point for the shared ones (P, 3, g), or None.
 
-    Q_rp(i) = -sum_j M(a_i, a_j) V_j^T over the rays j of observation i's point, with
-    V = N_pp^-1 N_pr; then Q_pp = N_pp^-1 - sum_i V_i Q_rp(i). The image-own columns need
-    the M blocks of image pairs (pairs.py); the shared ones are summed per point.
+    Q_pr(i) = -sum_j V_j M(a_j, a_i) over the rays j of observation i's point, with
+    V = N_pp^-1 N_pr; then Q_pp = N_pp^-1 - sum_i Q_pr(i) V_i^T. The image-own columns need
+    the M blocks of image pairs (pairs.ray_products); the shared ones are the same for every
+    observation of a point. Every product with a block of M is one BLAS product per image or
+    image pair.
     """
-    vo, vs, pt = reduced.vo, reduced.vs, layout.obs_point
-    shared, own = layout.shared_local, layout.own_cols
-    plan = layout.plan
-    qrp = np.zeros((len(vo), len(shared), 3))
-    own_local = np.flatnonzero(~shared)
-    qrp_own = np.zeros((len(vo), len(own_local), 3))
+    vo, vs, pt, starts = reduced.vo, reduced.vs, layout.obs_point, layout.starts
+    own, plan, sc, ko = layout.own_cols, layout.plan, layout.shared_cols, vo.shape[2]
     if plan.n_pairs:
         m_pairs = m[own[plan.pair_a][:, :, None], own[plan.pair_b][:, None, :]]
-        qrp_own -= pair_products(plan, m_pairs, vo)
+        qpr_own = ray_products(plan, vo, m_pairs)
+        np.negative(qpr_own, out=qpr_own)
+    else:
+        qpr_own = np.zeros(vo.shape)
     qpp = reduced.ninv.copy()
-    sc = layout.shared_cols
+    qpr_shared = None
     if len(sc):
         m_os = m[own[:, :, None], sc]  # (n_images, ko, g)
-        per_obs = np.empty((len(vo), len(sc), 3))  # M(shared, own of a_j) V_j^T
-        for a in range(layout.n_images):  # per image: no (N, ko, g) gather of M
-            s, e = layout.starts[a], layout.starts[a + 1]
-            qrp_own[s:e] -= m_os[a] @ np.swapaxes(vs[pt[s:e]], 1, 2)
-            per_obs[s:e] = m_os[a].T @ np.swapaxes(vo[s:e], 1, 2)
+        per_obs = np.empty((len(vo), 3, len(sc)))  # V_i M(own of a_i, shared)
+        for a in range(layout.n_images):  # per image: one product each, no gather of M
+            s, e = starts[a], starts[a + 1]
+            vs_a = np.take(vs, pt[s:e], axis=0).reshape(-1, len(sc))
+            qpr_own[s:e] -= (vs_a @ m_os[a].T).reshape(-1, 3, ko)
+            per_obs[s:e] = (vo[s:e].reshape(-1, ko) @ m_os[a]).reshape(-1, 3, len(sc))
         q_shared = scatter_points(per_obs, layout)
-        q_shared += m[np.ix_(sc, sc)] @ np.swapaxes(vs, 1, 2)  # (P, g, 3)
-        qrp[:, shared] = -q_shared[pt]
-        qpp += vs @ q_shared
-    qrp[:, own_local] = qrp_own
-    qpp -= scatter_points(vo @ qrp_own, layout)
+        del per_obs
+        q_shared += (vs.reshape(-1, len(sc)) @ m[np.ix_(sc, sc)]).reshape(q_shared.shape)
+        qpp += q_shared @ np.swapaxes(vs, 1, 2)
+        qpr_shared = np.negative(q_shared, out=q_shared)
+    qpp -= scatter_points(qpr_own @ np.swapaxes(vo, 1, 2), layout)
     qpp[~layout.point_free] = 0.0
-    return qpp, qrp
+    return qpp, qpr_own, qpr_shared
 
 
-def _residual_cofactors(layout, lin, m, qrp, qpp):
-    """1 - diag(A Q A^T) per observation (N, 2): only the diagonal of each 2 x 2 block, as
-    row-by-row dot products (whole-array sums, not batched matmuls of tiny matrices)."""
-    jr, jp = lin.jr, lin.jp
-    diag = np.empty((len(jr), 2))
-    for a in range(layout.n_images):  # J_a M_aa J_a^T: one matrix product per image
-        s, e = layout.starts[a], layout.starts[a + 1]
-        m_aa = m[np.ix_(layout.cols[a], layout.cols[a])]
-        rows = jr[s:e].reshape(-1, jr.shape[2])
-        diag[s:e] = np.einsum("ij,ij->i", rows @ m_aa, rows).reshape(-1, 2)
-    # 2 J_r Q_rp J_p^T + J_p Q_pp J_p^T, diagonal: (J_r Q_rp + J_p Q_pp / 2) . J_p, twice
-    u = matvec(np.swapaxes(qrp, 1, 2), jr[:, 0]), matvec(np.swapaxes(qrp, 1, 2), jr[:, 1])
-    qpp_obs = qpp[layout.obs_point]
-    for r in range(2):
-        half = 0.5 * matvec(qpp_obs, jp[:, r])
-        diag[:, r] += 2.0 * ((u[r] + half) * jp[:, r]).sum(1)
+def _residual_cofactors(layout, lin, m, qpr_own, qpr_shared, qpp):
+    """1 - diag(A Q A^T) per observation (N, 2): only the diagonal of each 2 x 2 block,
+    image by image (its temporaries stay in the cache; no (N, 3, 6 + k) Q_pr)."""
+    rows, pt, starts = lin.rows, layout.obs_point, layout.starts
+    k = rows.shape[2] - 4
+    own, _ = local_columns(layout)
+    sel, g = point_columns(layout, k)
+    # Per point, [Q_pr(shared) | 0 | Q_pp / 2] against the rows' [jr(shared) | lw | jp]:
+    # 2 J_r Q_rp J_p^T + J_p Q_pp J_p^T, diagonal, is (Q_pr J_r^T + Q_pp J_p^T / 2) . J_p^T, twice
+    per_point = np.zeros((layout.n_points, 3, g + 4))
+    if g:
+        per_point[:, :, :g] = qpr_shared
+    per_point[:, :, g + 1:] = 0.5 * qpp
+    diag = np.empty((len(rows), 2))
+    for a in range(layout.n_images):
+        s, e = starts[a], starts[a + 1]
+        r = rows[s:e]
+        flat = r.reshape(-1, k + 4)[:, :k]
+        m_aa = m[np.ix_(layout.cols[a], layout.cols[a])]  # J_a M_aa J_a^T
+        d = np.einsum("ij,ij->i", flat @ m_aa, flat).reshape(-1, 2)
+        u = qpr_own[s:e] @ np.swapaxes(r[:, :, own], 1, 2)
+        u += np.take(per_point, pt[s:e], axis=0) @ np.swapaxes(r[:, :, sel], 1, 2)
+        d += 2.0 * np.einsum("nkr,nrk->nr", u, r[:, :, k + 1:])
+        diag[s:e] = d
     return 1.0 - diag
 
 
@@ -114,8 +126,8 @@ def covariance(layout, state, lin, normals):
         raise ConvergenceError(f"geometry too weak: {_weak_parameters(layout, vector)} cannot "
                                "be determined; fix parameters or add images or points")
     m = factor.inverse()
-    qpp, qrp = _point_blocks(layout, reduced, m)
-    qvv = _residual_cofactors(layout, lin, m, qrp, qpp)
+    qpp, qpr_own, qpr_shared = _point_blocks(layout, reduced, m)
+    qvv = _residual_cofactors(layout, lin, m, qpr_own, qpr_shared, qpp)
     if free:
         g_p = constraint_rhs(layout, h_p)
         y_r = factor.solve(reduced.reduce_rhs(np.zeros((layout.n_reduced, 7)), g_p))

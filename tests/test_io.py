@@ -6,7 +6,7 @@ import os
 import numpy as np
 import pytest
 
-from pipeline import io
+from pipeline import atomic, csv_table, io
 from pipeline.errors import InputError
 
 
@@ -93,7 +93,8 @@ def test_atomic_write_removes_temp_files_of_dead_writers_only(tmp_path):
     import subprocess
     import sys
 
-    from pipeline.io import temp_prefix, write_json
+    from pipeline.atomic import temp_prefix
+    from pipeline.io import write_json
 
     target = tmp_path / "results.json"
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
@@ -119,8 +120,8 @@ def test_atomic_write_removes_temp_files_of_dead_writers_only(tmp_path):
 ])
 def test_plain_split_is_the_csv_modules(text):
     # The split without the csv module is a shortcut for the files it accepts: same table.
-    plain = io._split_plain(text)
-    assert plain is not None and plain == io._split_csv("f.csv", text)
+    plain = csv_table.split_plain(text)
+    assert plain is not None and plain == csv_table.split_csv("f.csv", text)
 
 
 @pytest.mark.parametrize("text", [
@@ -129,8 +130,8 @@ def test_plain_split_is_the_csv_modules(text):
     "image,id,u,v\na,1,10.5\nb,2,1,2,3\n",      # short and long rows
 ])
 def test_files_the_plain_split_refuses_go_through_the_csv_module(text):
-    assert io._split_plain(text) is None
-    header, columns = io._split_csv("f.csv", text)
+    assert csv_table.split_plain(text) is None
+    header, columns = csv_table.split_csv("f.csv", text)
     assert header == ["image", "id", "u", "v"] and all(len(c) == len(columns[0]) for c in columns)
 
 
@@ -185,4 +186,4 @@ def test_points_csv_is_the_csv_modules_text_for_ids_that_need_quotes(tmp_path):
 def test_temp_files_carry_the_hosts_name():
     import socket
 
-    assert io._hostname() == socket.gethostname()
+    assert atomic.hostname() == socket.gethostname()

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.csv_table import numbers, read_table, record_lines
 from pipeline.errors import InputError
-from pipeline.io import _numbers, _record_lines, _table
 
 MIN_BOARD_IDS = 3  # a rigid pose needs three non-collinear points
 
@@ -82,13 +82,13 @@ class BoardLayout:
 
 def read_boards(path):
     """boards.csv as a BoardLayout; bad numbers name the file, line and column."""
-    table, n = _table(path, ("board", "id", "x", "y"), ("x", "y", "z"))
+    table, n = read_table(path, ("board", "id", "x", "y"), ("x", "y", "z"))
     if not n:
         raise InputError(f"{path}: no board targets")
-    lines = _record_lines(path)
-    x, y = (_numbers(path, table, k) for k in ("x", "y"))
+    lines = record_lines(path)
+    x, y = (numbers(path, table, k) for k in ("x", "y"))
     if "z" in table:  # an empty z: on the board's plane
-        z = _numbers(path, {**table, "z": [t if t.strip() else "0" for t in table["z"]]}, "z")
+        z = numbers(path, {**table, "z": [t if t.strip() else "0" for t in table["z"]]}, "z")
     else:
         z = np.zeros(n)
     return BoardLayout.from_rows(table["board"], table["id"], np.stack([x, y, z], 1),

@@ -10,8 +10,8 @@ double sphere or EUCM fit (pipeline/use/unified.py, valid past 180 degrees).
 
 from pathlib import Path
 
+from pipeline.atomic import check_output_file
 from pipeline.errors import InputError
-from pipeline.io import check_output_file
 from pipeline.workflow.outputs import register_export
 
 OPENCV_MODEL = {"opencv-fisheye": "opencv-fisheye", "opencv": "opencv-rational"}

@@ -15,10 +15,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from pipeline.atomic import remove_stale_temps, temp_prefix
 from pipeline.camera import Camera, angles_from_matrix, rotation_matrix
 from pipeline.detect.imageio import READ_AS_STORED
 from pipeline.errors import InputError
-from pipeline.io import RASTER_SUFFIXES, remove_stale_temps, temp_prefix, write_json
+from pipeline.io import RASTER_SUFFIXES, write_json
 from pipeline.parallel import worker_count
 from pipeline.use.camera_file import CameraSet, camera_file_dict
 

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline import io
+from pipeline.atomic import remove_stale_temps
 
 
 def _plain(value):
@@ -29,7 +30,7 @@ class ImageArchive:
     def __init__(self, folder):
         self.folder = Path(folder)
         self.folder.mkdir(parents=True, exist_ok=True)
-        io.remove_stale_temps(self.folder)  # of runs killed while writing a record
+        remove_stale_temps(self.folder)  # of runs killed while writing a record
 
     def _path(self, name):
         return self.folder / f"{name}.json"

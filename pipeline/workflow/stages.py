@@ -168,10 +168,12 @@ def _detection_code():
     """The detection stage's code, so that a changed detector or matcher measures again."""
     import pipeline.detect
     import pipeline.match
+    from pipeline import csv_table
     from pipeline.workflow import charuco_run
     from pipeline.workflow import measure as measurement
 
-    return code_digest(pipeline.detect, pipeline.match, measurement, charuco_run, io)
+    return code_digest(pipeline.detect, pipeline.match, measurement, charuco_run, io,
+                       csv_table)  # the readers of reference.csv and observations.csv
 
 
 def _image_summary(folder):

@@ -23,6 +23,18 @@ def _write_block(folder, block, name):
     return write_yaml(folder / f"{name}.yaml", data), len(block.observations)
 
 
+def _scale_block():
+    """The 1,000-image, 1.2 million observation block of bench_scaling_target (the largest
+    an estimate has to hold for), in the form _write_block takes."""
+    from types import SimpleNamespace
+
+    from bench.peers.scaling import hall_block
+
+    obs, ref, truth = hall_block(1000, 200_000, rays=6)
+    return SimpleNamespace(observations=obs, reference=ref, camera=truth,
+                           image_names=obs.image_names())
+
+
 def estimates_against_peaks(tmp):
     """Each estimate of pipeline/limits.py beside the measured peak of the same work."""
     import cv2
@@ -58,7 +70,8 @@ def estimates_against_peaks(tmp):
     room = room_block(rng)
     one = make_block(rng, box_points(rng, 100_000, (4.0, 5.0, 3.0)), room_exteriors()[:1],
                      TRUTH_PARAMS, room.camera, 0.1, min_rays=1)
-    for name, block in (("resection", one), ("bundle", hall_block(rng))):
+    for name, block in (("resection", one), ("bundle", hall_block(rng)),
+                        ("bundle", _scale_block())):
         config, n = _write_block(tmp, block, name)
         outcome = fisheye(["adjust", config])
         need = limits.ADJUST_BYTES_PER_OBSERVATION * n + base

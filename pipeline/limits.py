@@ -15,7 +15,10 @@ from pipeline.parallel import WORKER_BASE_BYTES, available_memory
 
 DETECT_BYTES_PER_PX = 20           # float32 copies of the image, filters, labels, overlay
 RECTIFY_BYTES_PER_PX = 12          # remap tables (2 x float32), output image, mask
-ADJUST_BYTES_PER_OBSERVATION = 5000  # Jacobian blocks, residual tables, results.json text
+# Jacobian blocks, residual tables, results.json text: `fisheye adjust` with its default
+# eccentricity re-adjustment peaks at 3.7 kB per observation plus WORKER_BASE_BYTES for 1.2
+# million observations (bench faults; 2.9 kB without it), so 4 kB leaves a margin.
+ADJUST_BYTES_PER_OBSERVATION = 4000
 GB = 2**30
 
 

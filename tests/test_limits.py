@@ -90,7 +90,7 @@ def test_detection_of_images_too_large_for_the_budget_is_refused(tmp_path):
 
 
 def test_two_million_observations_exceed_4_gb_and_a_tenth_of_that_does_not():
-    with pytest.raises(InputError, match="2000000 observations needs about 9.5 GB"):
+    with pytest.raises(InputError, match="2000000 observations needs about 7.6 GB"):
         limits.check_adjustment(2_000_000, memory_gb=4.0)
     limits.check_adjustment(200_000, memory_gb=4.0)
 

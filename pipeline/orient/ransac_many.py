@@ -9,8 +9,7 @@ batch gave no pose, runs resection.ransac itself, so the outcome per image is ra
 
 import numpy as np
 
-from pipeline.camera import project
-from pipeline.orient.resection import SCORED, p3p, ransac
+from pipeline.orient.resection import SCORED, p3p, pose_errors, ransac, trials_needed
 
 CHUNK = 64  # images scored together: (CHUNK, 4 x trials, points) pose errors at a time
 TRIALS = 8  # minimal sets per image in the batch: enough from 84 % inliers on
@@ -38,15 +37,6 @@ def _padded(rows_per_image, width):
     for a, rows in enumerate(rows_per_image):
         out[a, :len(rows)], out[a, len(rows):], mask[a, :len(rows)] = rows, rows[0], True
     return out, mask
-
-
-def _pose_errors(camera, uv, points, rotation, centre):
-    """Pixel errors (n, K, S) of the points (n, S) of each image under its K poses
-    (rotation (n, K, 3, 3), centre (n, K, 3)); inf where the model cannot image a point."""
-    p_cam = (points[:, None] - centre[:, :, None]) @ rotation  # x^T = (X - X0)^T R
-    xy, valid = project(camera.model, p_cam, camera.params)
-    err = np.linalg.norm(camera.mm_to_px(xy) - uv[:, None], axis=-1)
-    return np.where(valid, err, np.inf)
 
 
 def ransac_many(uv, points, bounds, camera, rng, threshold_px, rays, trials=TRIALS,
@@ -87,19 +77,15 @@ def _first_batch(uv, points, bounds, camera, rng, threshold_px, ray, usable, ima
     scored = [c if len(c) <= SCORED else np.sort(rng.choice(c, SCORED, replace=False))
               for c in cand]
     srows, smask = _padded(scored, max(len(s) for s in scored))
-    err = _pose_errors(camera, uv[srows], points[srows], rot, centre)  # (m, K, S)
+    err = pose_errors(camera, uv[srows], points[srows], rot, centre)  # (m, K, S)
     cost = np.where(smask[:, None], np.minimum(err**2, threshold_px**2), 0.0).sum(-1)
     cost = np.where(ok, cost, np.inf)
     best = np.argmin(cost, 1)
     take = np.arange(m)
     hit = np.where(smask, err[take, best] < threshold_px, False).sum(1) / smask.sum(1)
-    ratio = np.maximum(hit, 1e-3)
-    miss = 1.0 - ratio**3
-    with np.errstate(divide="ignore"):
-        needed = np.where(miss <= 0, 0.0, np.log(1 - confidence) / np.log(np.maximum(miss,
-                                                                                  1e-300)))
+    needed = trials_needed(hit, confidence)
     pose_rot, pose_centre = rot[take, best], centre[take, best]
-    inlier = _pose_errors(camera, uv[rows], points[rows], pose_rot[:, None],
+    inlier = pose_errors(camera, uv[rows], points[rows], pose_rot[:, None],
                           pose_centre[:, None])[:, 0] < threshold_px  # (m, width)
     for j, a in enumerate(images):
         s, e = bounds[a], bounds[a + 1]

@@ -102,13 +102,24 @@ def _absolute_orientation(cam, obj):
     return rot, centre
 
 
-def _errors(camera, uv, points, rotation, centre):
-    """Pixel reprojection errors (K, N) of N points under K poses (rotation (K, 3, 3),
-    centre (K, 3)); inf where the model cannot image the point."""
-    p_cam = (points[None] - centre[:, None]) @ rotation  # x^T = (X - X0)^T R, (K, N, 3)
+def pose_errors(camera, uv, points, rotation, centre):
+    """Pixel reprojection errors (..., K, N) of N points uv (..., N, 2), points (..., N, 3)
+    under K poses (rotation (..., K, 3, 3), centre (..., K, 3)); inf where the model cannot
+    image the point. The leading axes: images scored together (ransac_many.py)."""
+    # x^T = (X - X0)^T R, (..., K, N, 3)
+    p_cam = (points[..., None, :, :] - centre[..., :, None, :]) @ rotation
     xy, valid = project(camera.model, p_cam, camera.params)
-    err = np.linalg.norm(camera.mm_to_px(xy) - uv, axis=-1)
+    err = np.linalg.norm(camera.mm_to_px(xy) - uv[..., None, :, :], axis=-1)
     return np.where(valid, err, np.inf)
+
+
+def trials_needed(inlier_ratio, confidence):
+    """RANSAC's adaptive trial count: minimal sets of 3 needed to draw one of inliers only
+    with `confidence`, at this inlier ratio (floored at 1e-3); 0 when every point is one."""
+    ratio = np.maximum(inlier_ratio, 1e-3)
+    miss = 1.0 - ratio**3
+    with np.errstate(divide="ignore"):
+        return np.where(miss <= 0, 0.0, np.log(1 - confidence) / np.log(np.maximum(miss, 1e-300)))
 
 
 def _samples(rng, candidates, count):
@@ -142,18 +153,16 @@ def ransac(uv, points, camera, rng, threshold_px=10.0, max_trials=500, confidenc
         if not ok.any():
             continue
         rot, centre = rot[ok], centre[ok]
-        err = _errors(camera, uv[score], points[score], rot, centre)
+        err = pose_errors(camera, uv[score], points[score], rot, centre)
         cost = np.minimum(err**2, threshold_px**2).sum(1)
         k = int(np.argmin(cost))
         if cost[k] < best_cost:
             best_cost, best = cost[k], (rot[k], centre[k])
-            ratio = max(float((err[k] < threshold_px).mean()), 1e-3)
-            miss = 1.0 - ratio**3
-            needed = trials if miss <= 0 else np.log(1 - confidence) / np.log(miss)
+            needed = float(trials_needed(float((err[k] < threshold_px).mean()), confidence))
     if best is None:
         return _failed(n, "no pose from minimal sets: the points are collinear or coincident")
     inliers = np.zeros(n, bool)
-    inliers[usable] = _errors(camera, uv, points, best[0][None], best[1][None])[0, usable] \
+    inliers[usable] = pose_errors(camera, uv, points, best[0][None], best[1][None])[0, usable] \
         < threshold_px
     if inliers.sum() < 4:
         return _failed(n, f"only {int(inliers.sum())} points within {threshold_px} px of the "
@@ -189,7 +198,7 @@ def robust_resection(uv_px, points_obj_m, camera, rng=None, threshold_px=10.0, m
         if not refined.ok:
             return _failed(n, refined.message)
         estimate = refined.exterior
-        err = _errors(camera, uv, points, refined.rotation[None], estimate[None, :3])[0]
+        err = pose_errors(camera, uv, points, refined.rotation[None], estimate[None, :3])[0]
         new = usable & (err < threshold_px)
         if new.sum() < 4 or np.array_equal(new, inliers):
             break
